@@ -1,14 +1,16 @@
 """The one place numba options are set for refdem's compiled code.
 
 ``fastmath`` is a restricted set: contraction into fused multiply-adds, reciprocal and
-approximate-function arithmetic, reassociation and signed-zero freedom, but NOT the "no NaN" /
-"no inf" assumptions, so the kernels' checks for non-finite forces keep working. Measured: about
-15-20 % off a force pass (bench/bench_refdem.py).
+approximate-function arithmetic and signed-zero freedom, but NOT the "no NaN" / "no inf"
+assumptions, so the kernels' checks for non-finite forces keep working, and NOT reassociation:
+with it LLVM re-optimised a kernel differently when inlined into the one-rank step loop than when
+called step by step, and trajectories then differed between one and several ranks in the last
+bits (measured; without it they are bitwise identical).
 """
 
 import numba
 
-FASTMATH = {"contract", "arcp", "nsz", "afn", "reassoc"}
+FASTMATH = {"contract", "arcp", "nsz", "afn"}
 OPTIONS = {"cache": True, "nogil": True, "fastmath": FASTMATH, "error_model": "numpy"}
 
 njit = numba.njit(**OPTIONS)

@@ -9,6 +9,7 @@ import sys
 from refdem import __version__
 from refdem.config import ConfigError, load
 from refdem.materials import Material, rayleigh_time
+from refdem.parallel import world
 
 
 def cmd_timestep(args):
@@ -33,7 +34,7 @@ def cmd_check(args):
     r = case.run
     steps = r.steps if r.steps is not None else int(math.ceil(r.max_time / r.dt))
     ratio = r.dt / sim.rayleigh
-    mem = sim.n * (8 * (3 * 8 + 4) + 6 * 24) + sim.cap * (2 * 32 + 16 + 56) + sim.start.nbytes
+    mem = sim.n * (8 * (3 * 8 + 4) + 6 * 24 + sim.nslot * 32) + sim.npairs * (8 * 20)
     print(f"case       {case.source}")
     print(f"particles  {sim.n}, radius {sim.radius.min():.4g} .. {sim.radius.max():.4g} m, "
           f"{case.particles.placement} placement, total mass {sim.mass.sum():.4g} kg")
@@ -61,6 +62,8 @@ def cmd_run(args):
     result = sim.run()
     state = ("at rest" if result.at_rest else "NOT at rest") if case.run.until_rest else \
         "steps done"
+    if sim.rank != 0:
+        return 0
     print(f"refdem: {result.steps} steps, t = {result.time:.4g} s, {state}; "
           f"{result.particle_steps_per_second:.3g} particle-steps/s; outputs in "
           f"{result.out_dir}/")
@@ -90,18 +93,34 @@ def main(argv=None):
     p.add_argument("--dt", type=float, help="a time step to check against 0.5 T_R")
     p.set_defaults(func=cmd_timestep)
     args = ap.parse_args(argv)
+    comm = world()
+    rank, size = comm.Get_rank(), comm.Get_size()
     try:
         return args.func(args)
     except (ConfigError, ValueError) as exc:
+        # raised alike on every rank (the same case, the same files): rank 0 says it
         if args.debug:
             raise
-        print(f"refdem: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        if rank == 0:
+            print(f"refdem: error: {str(exc).splitlines()[0]}", file=sys.stderr)
         return 2
     except RuntimeError as exc:
+        # a RunError is raised on every rank at once (a collective status check)
         if args.debug:
             raise
-        print(f"refdem: error: {exc}", file=sys.stderr)
+        if rank == 0:
+            print(f"refdem: error: {exc}", file=sys.stderr)
         return 1
+    except BaseException:
+        # anything else happened on this rank only: end every rank rather than hang them
+        if size > 1:
+            import traceback
+
+            traceback.print_exc()
+            print(f"refdem: rank {rank} of {size} failed; ending every rank", file=sys.stderr)
+            sys.stderr.flush()
+            comm.Abort(1)
+        raise
 
 
 if __name__ == "__main__":

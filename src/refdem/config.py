@@ -37,6 +37,7 @@ class ParticlesConfig:
     seed: int = 0
     placement: str = "lattice"
     lift: float = 0.0
+    initial_speed: float = 0.0  # m/s, each particle in a random direction (from the seed)
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,15 @@ class OutputConfig:
     dir: str = "out"
     every: int = 0              # 0: only the final state
     frames: bool = True
+    checkpoint_every: int = 0   # 0: a checkpoint at the end only
+    blocks: bool = False        # write the block boundaries (VTK) at every output step
+
+
+@dataclass(frozen=True)
+class ParallelConfig:
+    blocks: tuple | None = None  # (px, py, pz); None: automatic from the number of ranks
+    adaptive: bool = True        # blocks follow the particles' bounding box
+    rebalance_every: int = 0     # steps between particle-count rebalancing (0: never)
 
 
 @dataclass(frozen=True)
@@ -89,6 +99,7 @@ class Case:
     output: OutputConfig = field(default_factory=OutputConfig)
     grid: GridConfig = field(default_factory=GridConfig)
     trim: TrimConfig | None = None
+    parallel: ParallelConfig = field(default_factory=ParallelConfig)
     source: str = "<dict>"
 
 
@@ -215,7 +226,8 @@ def from_dict(data: dict, source="<dict>") -> Case:
         seed=p.take("seed", int, 0),
         placement=p.take("placement", str, "lattice", check=lambda v: v in ("lattice", "random"),
                          what="'lattice' or 'random'"),
-        lift=p.take("lift", float, 0.0, check=nonneg, what=">= 0 (m)"))
+        lift=p.take("lift", float, 0.0, check=nonneg, what=">= 0 (m)"),
+        initial_speed=p.take("initial_speed", float, 0.0, check=nonneg, what=">= 0 (m/s)"))
     p.done()
 
     c = _Section(src, "container", top.data.pop("container", None) or _err(src, "container",
@@ -253,8 +265,24 @@ def from_dict(data: dict, source="<dict>") -> Case:
     o = _Section(src, "output", top.data.pop("output", {}))
     output = OutputConfig(dir=o.take("dir", str, "out"),
                           every=o.take("every", int, 0, check=nonneg, what=">= 0 steps"),
-                          frames=o.take("frames", bool, True))
+                          frames=o.take("frames", bool, True),
+                          checkpoint_every=o.take("checkpoint_every", int, 0, check=nonneg,
+                                                  what=">= 0 steps"),
+                          blocks=o.take("blocks", bool, False))
     o.done()
+
+    q = _Section(src, "parallel", top.data.pop("parallel", {}))
+    blocks = q.data.pop("blocks", "auto")
+    if blocks == "auto":
+        blocks = None
+    elif not (isinstance(blocks, list) and len(blocks) == 3 and
+              all(isinstance(v, int) and v > 0 for v in blocks)):
+        _err(src, "parallel.blocks", f"= {blocks!r}: expected [px, py, pz] or \"auto\"")
+    parallel = ParallelConfig(
+        blocks=None if blocks is None else tuple(blocks),
+        adaptive=q.take("adaptive", bool, True),
+        rebalance_every=q.take("rebalance_every", int, 0, check=nonneg, what=">= 0 steps"))
+    q.done()
 
     g = _Section(src, "grid", top.data.pop("grid", {}))
     shape = g.data.pop("shape", [1, 1, 1])
@@ -275,7 +303,7 @@ def from_dict(data: dict, source="<dict>") -> Case:
                           settle=t.take("settle", bool, True))
         t.done()
     top.done()
-    return Case(material, particles, container, run, output, grid, trim, source)
+    return Case(material, particles, container, run, output, grid, trim, parallel, source)
 
 
 def load(path) -> Case:

@@ -82,3 +82,11 @@ def _random(case, lo, hi, r, rng):
 def order_inv(m, order):
     """Radius index of the m-th placed particle (placed in the order of ``order``)."""
     return order[m]
+
+
+def velocities(case, rng) -> np.ndarray:
+    """Initial velocities: ``initial_speed`` in directions uniform on the sphere."""
+    n = case.particles.count
+    u = rng.normal(size=(n, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    return case.particles.initial_speed * u

@@ -19,12 +19,17 @@ import numpy as np
 import stressgrid as sg
 
 from . import config as cfg
+from . import parallel as par
 from . import placement
 from .kernels import spheres as K
 from .materials import Material, effective_modulus, effective_shear_modulus, rayleigh_time
 
 WALL_AXES = {"x-": (0, 1.0), "x+": (0, -1.0), "y-": (1, 1.0), "y+": (1, -1.0), "z-": (2, 1.0),
              "z+": (2, -1.0)}
+
+
+def _pick(value, default):
+    return default if value is None else np.asarray(value, float)
 
 
 class RunError(RuntimeError):
@@ -43,8 +48,14 @@ class RunResult:
     out_dir: Path | None
 
 
+# columns of a migrating particle's row (see Simulation._owned_rows)
+_ROW_W = 1 + 3 + 3 * 3 + 18
+_GHOST_W = 13
+
+
 class Simulation:
-    """A sphere simulation built from a case (see docs/refdem.md).
+    """A sphere simulation built from a case (see docs/refdem.md), on one rank or, under
+    ``mpiexec``, on every rank of ``comm`` (each owning one block of the domain).
 
     Examples
     --------
@@ -54,56 +65,77 @@ class Simulation:
     300
     """
 
-    def __init__(self, case: cfg.Case, out_dir=None, progress=True, overwrite=False, state=None):
+    def __init__(self, case: cfg.Case, out_dir=None, progress=True, overwrite=False, state=None,
+                 comm=None):
         self.case = case
-        self.progress = progress
         self.overwrite = overwrite
         self.out_dir = Path(out_dir if out_dir is not None else case.output.dir)
         m = case.material
         if state is None:
             rng = np.random.default_rng(case.particles.seed)
-            self.radius = placement.radii(case, rng)
-            self.x = np.ascontiguousarray(placement.positions(case, self.radius, rng))
-        else:
-            self.radius = np.asarray(state["radius"], float).copy()
-            self.x = np.ascontiguousarray(state["x"], dtype=float).copy()
-        n = len(self.radius)
-        self.ids = np.arange(1, n + 1, dtype=np.int64)
-        self.mass = m.density * 4.0 / 3.0 * np.pi * self.radius ** 3
-        self.inertia = 0.4 * self.mass * self.radius ** 2
-        self.v = np.zeros((n, 3)) if state is None or state.get("v") is None else \
-            np.ascontiguousarray(state["v"], dtype=float).copy()
-        self.w = np.zeros((n, 3)) if state is None or state.get("w") is None else \
-            np.ascontiguousarray(state["w"], dtype=float).copy()
-        self.F = np.zeros((n, 3))
-        self.T = np.zeros((n, 3))
+            radius = placement.radii(case, rng)
+            x = np.ascontiguousarray(placement.positions(case, radius, rng))
+            state = {"x": x, "radius": radius}
+            if case.particles.initial_speed > 0:
+                state["v"] = placement.velocities(case, rng)
+        radius = np.asarray(state["radius"], float).copy()
+        x = np.ascontiguousarray(state["x"], dtype=float).copy()
+        n = len(radius)
+        self.n = n
         self.gravity = np.asarray(case.run.gravity, float)
         self.material = Material(m.youngs_modulus, m.poisson_ratio, m.density, m.friction)
+        self.r_max = float(radius.max())
         self._walls()
-        self._cells()
-        self._params()
-        self._allocate_list(8 * n + 64)
-        self.x_ref = self.x.copy()
-        self.near = np.zeros(n, np.int64)
-        self.whist = np.zeros((n, 6, 3))
+        self._params(radius)
+        self.halo = 2.0 * self.r_max + self.prm[K.P_SKIN]
+        self.comm = comm if comm is not None else par.world()
+        pc = case.parallel
+        self.dom = par.Domain(self.comm, pc.blocks, self.box_lo, self.box_hi, self.halo,
+                              adaptive=pc.adaptive, rebalance_every=pc.rebalance_every)
+        self.rank, self.size = self.dom.rank, self.dom.size
+        self.progress = progress and self.rank == 0
+        if self.dom.adaptive:
+            self.dom._even(x.min(axis=0), x.max(axis=0))
+        if state.get("check", True):
+            self._check_inside(x, radius)
+        mine = self.dom.owner(x) == self.rank
+        gid = np.arange(1, n + 1, dtype=np.int64) if state.get("gid") is None else \
+            np.asarray(state["gid"], np.int64)
+        zeros = np.zeros((n, 3))
+        self._set_owned(gid[mine], radius[mine], x[mine],
+                        _pick(state.get("v"), zeros)[mine], _pick(state.get("w"), zeros)[mine])
+        for name in ("F", "T"):
+            if state.get(name) is not None:
+                getattr(self, name)[:] = np.asarray(state[name])[mine]
+        if state.get("whist") is not None:
+            self.whist[:] = np.asarray(state["whist"])[mine]
+        if state.get("slots") is not None:
+            self._load_slots(state["slots"])
         self.energy = np.zeros(3)
-        self.counts = np.zeros(7, np.int64)
-        self._records()
+        self.counts = np.zeros(K.NCOUNTS, np.int64)
         self.step = 0
         self.time = 0.0
-        if state is None or state.get("check", True):
-            self._check_inside()
-        self._compute_forces()            # forces of the initial state
+        self.migrated = 0
+        self.cross_pair_steps = 0
+        self.rebuilds = 0
+        self._cap = 0
+        self._rebuild(migrate=False)
+        self._last_rows = None
+        if state.get("F") is None:
+            self._force(True)            # forces of the initial state
+        self._last_rows = self._output_rows()
 
     @classmethod
     def from_state(cls, x, radius, v=None, w=None, material=None, container=None, run=None,
                    **kwargs):
         """A simulation of given particles (positions, radii, velocities), with the case's
-        [material], [container] and [run] tables given as dicts."""
+        [material], [container] and [run] tables given as dicts (and optionally
+        ``parallel=``, a [parallel] dict)."""
         x = np.asarray(x, float)
         lo = x.min(axis=0) - 1.0
+        extra = {"parallel": kwargs.pop("parallel")} if "parallel" in kwargs else {}
         case = cfg.from_dict({
-            "material": material, "container": container, "run": run,
+            "material": material, "container": container, "run": run, **extra,
             "particles": {"count": len(x), "radius": float(np.max(radius)),
                           "region": {"lo": lo.tolist(), "hi": (x.max(axis=0) + 1.0).tolist()}}})
         return cls(case, state={"x": x, "radius": radius, "v": v, "w": w}, **kwargs)
@@ -116,8 +148,8 @@ class Simulation:
 
     # ------------------------------------------------------------------ set-up
     @property
-    def n(self):
-        return len(self.radius)
+    def ids(self):
+        return self.gid[:self.nown]
 
     def _walls(self):
         c = self.case.container
@@ -133,22 +165,7 @@ class Simulation:
             self.walls_on[k] = name in c.walls
         self.box_lo, self.box_hi = lo, hi
 
-    def _cells(self):
-        size = 2.0 * self.radius.max()
-        margin = 2 * size
-        self.cell_lo = self.box_lo - margin
-        span = self.box_hi - self.box_lo + 2 * margin
-        self.dims = np.maximum((span / size).astype(np.int64), 1)
-        self.inv_cell = self.dims / span
-        ncell = int(np.prod(self.dims))
-        if ncell > 50_000_000:
-            raise cfg.ConfigError(f"{self.case.source}: the container needs {ncell:,} cells of "
-                                  f"{size:.3g} m; it is too large for the particles' size")
-        self.start = np.zeros(ncell + 1, np.int64)
-        self.order = np.zeros(self.n, np.int64)
-        self.cell_of = np.zeros(self.n, np.int64)
-
-    def _params(self):
+    def _params(self, radius):
         m = self.case.material
         c = self.case.container
         E, nu = m.youngs_modulus, m.poisson_ratio
@@ -166,191 +183,499 @@ class Simulation:
         prm[K.P_XIT] = (m.tangential_damping_ratio if m.tangential_damping_ratio is not None
                         else m.damping_ratio)
         prm[K.P_LIMIT] = 1.0 if m.limit_force else 0.0
-        prm[K.P_SKIN] = 0.2 * float(self.radius.min())
+        prm[K.P_SKIN] = 0.2 * float(radius.min())
         prm[K.P_RT] = math.sqrt(4.0 * prm[K.P_GSTAR] / prm[K.P_ESTAR])
         prm[K.P_RT_W] = math.sqrt(4.0 * prm[K.P_GSTAR_W] / prm[K.P_ESTAR_W])
         self.prm = prm
-        self.rayleigh = rayleigh_time(self.radius.min(), self.material)
+        self.rayleigh = rayleigh_time(radius.min(), self.material)
+        # a particle further than this outside the container has left the domain
+        self.margin = 4.0 * float(radius.max())
+        density = m.density
+        self._mass_of = lambda r: density * 4.0 / 3.0 * np.pi * r ** 3
 
-    def _records(self):
-        cap = self.cap
-        self.rec_i = np.zeros(cap, np.int64)
-        self.rec_j = np.zeros(cap, np.int64)
-        self.rec_c = np.zeros((cap, 3))
-        self.rec_f = np.zeros((cap, 3))
-        self.rec_w_i = np.zeros(self.n * 6, np.int64)
-        self.rec_w_k = np.zeros(self.n * 6, np.int64)
-        self.rec_w_c = np.zeros((self.n * 6, 3))
-        self.rec_w_f = np.zeros((self.n * 6, 3))
-
-    def _check_inside(self):
+    def _check_inside(self, x, radius):
         for k in range(6):
             if not self.walls_on[k]:
                 continue
-            gap = (self.x - self.walls_p[k]) @ self.walls_n[k]
-            if np.any(gap < self.radius):
-                p = int(np.argmin(gap - self.radius))
+            gap = (x - self.walls_p[k]) @ self.walls_n[k]
+            if np.any(gap < radius):
+                p = int(np.argmin(gap - radius))
                 raise cfg.ConfigError(
-                    f"{self.case.source}: particle {p + 1} at {self.x[p].round(6).tolist()} "
+                    f"{self.case.source}: particle {p + 1} at {x[p].round(6).tolist()} "
                     f"starts overlapping wall {self.wall_names[k]} (move particles.region inside "
                     f"the container)")
 
-    def _allocate_list(self, cap, keep=None):
-        """Pair-list buffers of capacity ``cap`` (the active list copied over when ``keep``)."""
-        n = self.n
-        nb_start = np.zeros((2, n + 1), np.int64)
-        nb_j = np.zeros((2, cap), np.int64)
-        nb_s = np.zeros((2, cap, 3))
-        if keep is not None:
-            lp = int(self.counts[4])
-            m = int(self.nb_start[lp, -1])
-            nb_start[lp] = self.nb_start[lp]
-            nb_j[lp, :m] = self.nb_j[lp, :m]
-            nb_s[lp, :m] = self.nb_s[lp, :m]
-        self.nb_start, self.nb_j, self.nb_s = nb_start, nb_j, nb_s
-        self.pi = np.zeros(cap, np.int64)
-        self.pj = np.zeros(cap, np.int64)
-        self.cap = cap
-        self._records()
+    def _set_owned(self, gid, radius, x, v, w, whist=None, mass=None, inertia=None):
+        """Make these the owned particles (no ghosts yet); history slots emptied."""
+        n = len(gid)
+        self.nown = n
+        self.gid = np.ascontiguousarray(gid, np.int64)
+        self.radius = np.ascontiguousarray(radius, float)
+        self.mass = self._mass_of(self.radius) if mass is None else np.ascontiguousarray(mass)
+        self.inertia = (0.4 * self.mass * self.radius ** 2 if inertia is None
+                        else np.ascontiguousarray(inertia))
+        self.x = np.ascontiguousarray(x, float)
+        self.v = np.ascontiguousarray(v, float)
+        self.w = np.ascontiguousarray(w, float)
+        self.F = np.zeros((n, 3))
+        self.T = np.zeros((n, 3))
+        self.whist = np.zeros((n, 6, 3)) if whist is None else np.ascontiguousarray(whist)
+        nslot = getattr(self, "nslot", 16)
+        self.nslot = nslot
+        self.hist_n = np.zeros(n, np.int64)
+        self.hist_gid = np.zeros((n, nslot), np.int64)
+        self.hist_s = np.zeros((n, nslot, 3))
 
-    def _grow_list(self):
-        need = int(self.counts[5])
-        self._allocate_list(max(2 * self.cap, need + need // 4 + 64), keep=True)
+    def _load_slots(self, rows):
+        """History rows (owner gid, partner gid, s0, s1, s2) into the owned particles' slots."""
+        rows = np.asarray(rows, float)
+        where = {int(g): i for i, g in enumerate(self.gid[:self.nown])}
+        own = np.array([where.get(int(g), -1) for g in rows[:, 0]], np.int64) if len(rows) \
+            else np.zeros(0, np.int64)
+        keep = own >= 0
+        own, rows = own[keep], rows[keep]
+        need = int(np.bincount(own, minlength=self.nown).max()) if len(own) else 0
+        if need > self.nslot:
+            self._grow_slots(need)
+        for i, r in zip(own, rows):
+            h = self.hist_n[i]
+            self.hist_gid[i, h] = int(r[1])
+            self.hist_s[i, h] = r[2:5]
+            self.hist_n[i] = h + 1
 
-    def _args(self):
-        return (self.x, self.v, self.w, self.radius, self.mass, self.gravity, self.walls_p,
-                self.walls_n, self.walls_on, self.cell_lo, self.inv_cell, self.dims, self.start,
-                self.order, self.cell_of, self.x_ref, self.nb_start, self.nb_j, self.nb_s,
-                self.pi, self.pj, self.near)
+    def _grow_slots(self, need=None):
+        nslot = max(2 * self.nslot, need or 0)
+        n = len(self.hist_n)
+        g = np.zeros((n, nslot), np.int64)
+        s = np.zeros((n, nslot, 3))
+        g[:, :self.nslot] = self.hist_gid
+        s[:, :self.nslot] = self.hist_s
+        self.hist_gid, self.hist_s, self.nslot = g, s, nslot
 
-    def _compute_forces(self, rebuild=True):
+    # ------------------------------------------------------------------ rebuilds
+    def _springs_to_slots(self):
+        """The list's springs into the owned particles' slots (growing them when full)."""
+        if self._cap == 0:
+            return
+        while not K.list_to_slots(self.nown, self.gid, self.row_start, self.nb_j, self.nb_s,
+                                  self.hist_n, self.hist_gid, self.hist_s):
+            self._grow_slots()
+
+    def _owned_rows(self):
+        """One float64 row per owned particle: gid, radius, mass, inertia, x, v, w, whist."""
+        n = self.nown
+        return np.concatenate([self.gid[:n, None].astype(float), self.radius[:n, None],
+                               self.mass[:n, None], self.inertia[:n, None], self.x[:n],
+                               self.v[:n], self.w[:n], self.whist[:n].reshape(n, 18)], axis=1)
+
+    def _slot_rows(self):
+        """The owned particles' history rows (partner gid, spring), in particle order."""
+        n = self.nown
+        k = np.arange(self.nslot)[None, :] < self.hist_n[:n, None]
+        return np.concatenate([self.hist_gid[:n][k][:, None].astype(float),
+                               self.hist_s[:n][k]], axis=1)
+
+    def _rebuild(self, migrate=True, rebalance=False):
+        """A new pair list: history to slots, then (with several ranks) cuts moved, particles
+        migrated and ghosts exchanged, then the list built and the springs read back."""
+        self._springs_to_slots()
+        self._check_domain()
+        d = self.dom
+        if d.size > 1:
+            if migrate:
+                d.update(self.x[:self.nown], rebalance)
+                rows, slots, sc = d.migrate(self._owned_rows(), self._slot_rows(),
+                                            self.hist_n[:self.nown].copy())
+                self.migrated += d.migrated
+                self._set_owned(rows[:, 0].astype(np.int64), rows[:, 1], rows[:, 4:7],
+                                rows[:, 7:10], rows[:, 10:13], rows[:, 13:31].reshape(-1, 6, 3),
+                                rows[:, 2], rows[:, 3])
+                if len(sc) and sc.max() > self.nslot:
+                    self._grow_slots(int(sc.max()))
+                own = np.repeat(np.arange(len(sc)), sc)
+                pos = np.arange(len(own)) - np.repeat(np.cumsum(sc) - sc, sc)
+                self.hist_gid[own, pos] = slots[:, 0].astype(np.int64)
+                self.hist_s[own, pos] = slots[:, 1:4]
+                self.hist_n[:] = sc
+            else:
+                self._trim_to_owned()
+            idx = d.select_ghosts(self.x[:self.nown])
+            ghosts = d.exchange(np.concatenate(
+                [self.gid[idx, None].astype(float), self.radius[idx, None],
+                 self.mass[idx, None], self.inertia[idx, None], self.x[idx], self.v[idx],
+                 self.w[idx]], axis=1))
+            self._append_ghosts(ghosts)
+        self._build_list()
+        self.rebuilds += 1
+
+    def _trim_to_owned(self):
+        n = self.nown
+        for name in ("gid", "radius", "mass", "inertia", "x", "v", "w"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n]))
+
+    def _append_ghosts(self, g):
+        self._trim_to_owned()
+        self.gid = np.concatenate([self.gid, g[:, 0].astype(np.int64)])
+        self.radius = np.concatenate([self.radius, g[:, 1]])
+        self.mass = np.concatenate([self.mass, g[:, 2]])
+        self.inertia = np.concatenate([self.inertia, g[:, 3]])
+        self.x = np.ascontiguousarray(np.concatenate([self.x, g[:, 4:7]]))
+        self.v = np.ascontiguousarray(np.concatenate([self.v, g[:, 7:10]]))
+        self.w = np.ascontiguousarray(np.concatenate([self.w, g[:, 10:13]]))
+
+    def _forward(self):
+        """This step's positions and velocities of the ghosts, from their owners."""
+        d = self.dom
+        if d.graph is None:
+            return
+        idx = d.send_idx
+        got = d.exchange(np.concatenate([self.x[idx], self.v[idx], self.w[idx]], axis=1))
+        n = self.nown
+        self.x[n:] = got[:, 0:3]
+        self.v[n:] = got[:, 3:6]
+        self.w[n:] = got[:, 6:9]
+
+    def _build_list(self):
+        nloc = len(self.gid)
+        nown = self.nown
+        cell = self.halo
+        if nloc:
+            lo = self.x.min(axis=0) - 0.5 * cell
+            span = self.x.max(axis=0) + 0.5 * cell - lo
+        else:
+            lo, span = np.zeros(3), np.full(3, cell)
+        dims = np.maximum(np.ceil(span / cell).astype(np.int64), 1)
+        inv_cell = 1.0 / np.full(3, cell)
+        ncell = int(np.prod(dims))
+        if ncell > 50_000_000:
+            raise cfg.ConfigError(f"{self.case.source}: the particles spread over {ncell:,} "
+                                  f"cells of {cell:.3g} m; the domain is too large for them")
+        start = np.zeros(ncell + 1, np.int64)
+        order = np.zeros(nloc, np.int64)
+        cell_of = np.zeros(nloc, np.int64)
+        skin = self.prm[K.P_SKIN]
+        if self._cap == 0:
+            self._alloc_pairs(8 * nloc + 64)
         while True:
-            K.forces(*self._args(), self.whist, self.F, self.T, self.prm, self.energy,
-                     True, self.rec_i, self.rec_j, self.rec_c, self.rec_f, self.rec_w_i,
-                     self.rec_w_k, self.rec_w_c, self.rec_w_f, self.counts, rebuild)
-            if self.counts[2] == K.OVERFLOW:
-                self._grow_list()
-                rebuild = True
-                continue
-            self._raise_on_status()
-            return
+            m = K.build_pairs(self.x, self.radius, self.gid, nown, nloc, skin, lo, inv_cell, dims,
+                              start, order, cell_of, self.pa, self.pb)
+            if m >= -1:
+                break
+            self._alloc_pairs(-2 - m + (-2 - m) // 4 + 64)
+        if m == -1:                       # cannot happen: the grid spans every particle
+            raise RunError(f"step {self.step}: a particle is outside the cell grid")
+        self.npairs = m
+        self.row_start = np.zeros(nloc + 1, np.int64)
+        self.nb_j = self._nb_j[:m]
+        self.nb_s = self._nb_s[:m]
+        K.pair_rows(self.pa, self.pb, m, nloc, self.row_start, self.nb_j)
+        K.slots_to_list(nown, self.gid, self.row_start, self.nb_j, self.nb_s, self.hist_n,
+                        self.hist_gid, self.hist_s)
+        self.pf, self.pti, self.ptj = self._pf[:m], self._pti[:m], self._ptj[:m]
+        self.inc_start = np.zeros(nown + 1, np.int64)
+        self.inc_k = self._inc_k[:2 * m]
+        self.inc_side = self._inc_side[:2 * m]
+        K.incidence(nown, self.gid, self.row_start, self.nb_j, self.inc_start, self.inc_k,
+                    self.inc_side)
+        self.near = np.zeros(nown, np.int64)
+        K.wall_masks(self.x, self.radius, nown, skin, self.walls_p, self.walls_n, self.walls_on,
+                     self.near)
+        self.x_ref = self.x[:nown].copy()
+        if len(self.rec_w_i) < 6 * nown:
+            self._alloc_wall_records(6 * nown + 64)
 
-    def _raise_on_status(self):
-        status = self.counts[2]
-        if status == K.OK:
-            return
-        if status == K.LEFT_DOMAIN:
-            bad = np.flatnonzero(self.cell_of < 0)
-            inside = (self.x >= self.cell_lo).all(1) & (self.x < self.cell_lo + self.dims /
-                                                         self.inv_cell).all(1)
-            p = int(bad[0]) if bad.size else int(np.flatnonzero(~inside)[0])
-            raise RunError(f"step {self.step}: particle {p + 1} left the domain at "
-                           f"{self.x[p].round(6).tolist()} (velocity {self.v[p].round(4).tolist()}"
-                           f" m/s); the last good state was written")
-        if status == K.NOT_FINITE:
-            p = int(self.counts[3])
-            raise RunError(f"step {self.step}: the force on particle {p + 1} is not finite "
-                           f"(overlap too large for dt?); the last good state was written")
+    def _alloc_pairs(self, cap):
+        self._cap = cap
+        self.pa = np.zeros(cap, np.int64)
+        self.pb = np.zeros(cap, np.int64)
+        self._nb_j = np.zeros(cap, np.int64)
+        self._nb_s = np.zeros((cap, 3))
+        self._pf = np.zeros((cap, 3))
+        self._pti = np.zeros((cap, 3))
+        self._ptj = np.zeros((cap, 3))
+        self._inc_k = np.zeros(2 * cap, np.int64)
+        self._inc_side = np.zeros(2 * cap, np.int64)
+        self.rec_a = np.zeros(cap, np.int64)
+        self.rec_b = np.zeros(cap, np.int64)
+        self.rec_c = np.zeros((cap, 3))
+        self.rec_f = np.zeros((cap, 3))
+        if not hasattr(self, "rec_w_i"):
+            self._alloc_wall_records(6 * self.nown + 64)
+
+    def _alloc_wall_records(self, cap):
+        self.rec_w_i = np.zeros(cap, np.int64)
+        self.rec_w_k = np.zeros(cap, np.int64)
+        self.rec_w_c = np.zeros((cap, 3))
+        self.rec_w_f = np.zeros((cap, 3))
+
+    def _check_domain(self):
+        """Stop (on every rank) when an owned particle is far outside the container."""
+        n = self.nown
+        x = self.x[:n]
+        out = np.flatnonzero(((x < self.box_lo - self.margin) |
+                              (x > self.box_hi + self.margin)).any(axis=1))
+        self._collective_status(K.LEFT_DOMAIN if len(out) else K.OK,
+                                int(out[0]) if len(out) else -1)
 
     # ------------------------------------------------------------------ stepping
+    def _force_args(self, record):
+        return (self.x, self.v, self.w, self.radius, self.mass, self.gravity, self.nown,
+                self.row_start, self.nb_j, self.nb_s, self.pf, self.pti, self.ptj,
+                self.inc_start, self.inc_k, self.inc_side, self.near, self.whist, self.walls_p,
+                self.walls_n, self.F, self.T, self.prm, self.energy, record, self.rec_a,
+                self.rec_b, self.rec_c, self.rec_f, self.rec_w_i, self.rec_w_k, self.rec_w_c,
+                self.rec_w_f, self.counts)
+
+    def _force(self, record):
+        K.force_step(*self._force_args(record))
+        self.cross_pair_steps += int(self.counts[K.C_CROSS])
+        self._collective_status(int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
+
+    def _collective_status(self, code, i):
+        """Every rank learns of a failure on any rank and raises the same RunError."""
+        if self.size > 1:
+            flag = np.array([code], np.int64)
+            self.dom.allreduce_max(flag)
+            if flag[0] == K.OK:
+                return
+        elif code == K.OK:
+            return
+        mine = None
+        if code != K.OK:
+            mine = (self.rank, code, int(self.gid[i]), self.x[i].round(6).tolist(),
+                    self.v[i].round(4).tolist())
+        infos = [m for m in self.comm.allgather(mine) if m is not None]
+        rank, code, g, pos, vel = infos[0]
+        where = f" (rank {rank} of {self.size})" if self.size > 1 else ""
+        if code == K.LEFT_DOMAIN:
+            msg = (f"step {self.step}: particle {g}{where} left the domain at {pos} "
+                   f"(velocity {vel} m/s)")
+        else:
+            msg = (f"step {self.step}: the force on particle {g}{where} is not finite "
+                   f"(overlap too large for dt?)")
+        raise RunError(msg)
+
     def advance(self, nsteps: int):
         """Advance ``nsteps`` steps; the last one records every contact."""
         left = int(nsteps)
+        dt = self.prm[K.P_DT]
+        half2 = 0.25 * self.prm[K.P_SKIN] ** 2
+        rb = self.dom.rebalance_every if self.dom.adaptive else 0
         while left > 0:
-            a = self._args()
-            done = K.advance(left, *a[:5], self.inertia, *a[5:], self.whist, self.F, self.T,
-                             self.prm, self.energy, self.rec_i, self.rec_j, self.rec_c,
-                             self.rec_f, self.rec_w_i, self.rec_w_k, self.rec_w_c,
-                             self.rec_w_f, self.counts, True)
-            self.step += done
-            left -= done
-            if self.counts[2] == K.OK:
-                continue
-            # the failed step has drifted positions and no forces yet
-            self.step += 1
-            left -= 1
-            if self.counts[2] == K.OVERFLOW:
-                self._grow_list()
-                self._compute_forces()
+            if self.size == 1:
+                done = K.advance_block(
+                    left, self.x, self.v, self.w, self.radius, self.mass, self.inertia,
+                    self.gravity, self.nown, self.row_start, self.nb_j, self.nb_s, self.pf,
+                    self.pti, self.ptj, self.inc_start, self.inc_k, self.inc_side, self.near,
+                    self.whist, self.walls_p, self.walls_n, self.F, self.T, self.x_ref, self.prm,
+                    self.energy, self.rec_a, self.rec_b, self.rec_c, self.rec_f, self.rec_w_i,
+                    self.rec_w_k, self.rec_w_c, self.rec_w_f, self.counts, True)
+                self.step += done
+                left -= done
+                if self.counts[K.C_STATUS] == K.OK:
+                    continue
+                # this step has drifted positions and no forces yet
+                self.step += 1
+                left -= 1
+                if self.counts[K.C_STATUS] == K.REBUILD:
+                    self._rebuild()
+                    self._force(left == 0)
+                else:
+                    self._collective_status(int(self.counts[K.C_STATUS]),
+                                            int(self.counts[K.C_PARTICLE]))
             else:
-                self._raise_on_status()
-            K.kick(self.v, self.w, self.F, self.T, self.mass, self.inertia, 0.5 * self.prm[K.P_DT])
-        self.time = self.step * self.prm[K.P_DT]
+                far = K.kick_drift(self.x, self.v, self.w, self.F, self.T, self.mass,
+                                   self.inertia, self.nown, 0.5 * dt, dt, self.x_ref, half2)
+                self.step += 1
+                left -= 1
+                flag = np.array([1 if far else 0], np.int64)
+                self.dom.allreduce_max(flag)
+                balance = rb > 0 and self.step % rb == 0
+                if flag[0] or balance:
+                    self._rebuild(rebalance=balance)
+                else:
+                    self._forward()
+                self._force(left == 0)
+            K.kick(self.v, self.w, self.F, self.T, self.mass, self.inertia, self.nown, 0.5 * dt)
+        self.time = self.step * dt
 
     # ------------------------------------------------------------------ measures
+    def _sum(self, values):
+        buf = np.asarray(values, float).copy()
+        self.dom.allreduce_sum(buf)
+        return buf
+
     def rest_measures(self):
         """(rms speed, largest unbalanced force over weight) of the current state."""
-        return K.rest_measures(self.v, self.F, self.mass, self.gravity)
+        s, worst = K.rest_sums(self.v, self.F, self.mass, self.nown, self.gravity)
+        buf = np.array([worst])
+        self.dom.allreduce_max(buf)
+        return math.sqrt(self._sum([s])[0] / max(self.n, 1)), float(buf[0])
 
     def energies(self) -> dict:
-        kin = 0.5 * float(np.sum(self.mass[:, None] * self.v ** 2))
-        rot = 0.5 * float(np.sum(self.inertia[:, None] * self.w ** 2))
-        grav = -float(np.sum(self.mass * (self.x @ self.gravity)))
-        el = float(self.energy[K.E_ELASTIC])
+        n = self.nown
+        kin = 0.5 * float(np.sum(self.mass[:n, None] * self.v[:n] ** 2))
+        rot = 0.5 * float(np.sum(self.inertia[:n, None] * self.w[:n] ** 2))
+        grav = -float(np.sum(self.mass[:n] * (self.x[:n] @ self.gravity)))
+        kin, rot, grav, el, damp, fric = self._sum(
+            [kin, rot, grav, self.energy[K.E_ELASTIC], self.energy[K.E_DAMP],
+             self.energy[K.E_FRIC]])
         return {"kinetic": kin, "rotational": rot, "elastic": el, "gravitational": grav,
-                "damping": float(self.energy[K.E_DAMP]),
-                "friction": float(self.energy[K.E_FRIC]),
-                "total": kin + rot + el + grav + float(self.energy[K.E_DAMP])
-                + float(self.energy[K.E_FRIC])}
+                "damping": damp, "friction": fric,
+                "total": kin + rot + el + grav + damp + fric}
 
-    def snapshot(self) -> sg.Snapshot:
-        """The current state as a stressgrid Snapshot: particles with this step's exact
-        accelerations, every contact with its contact point and force, every wall contact."""
-        npair, nwall = int(self.counts[0]), int(self.counts[1])
-        a = self.F / self.mass[:, None]
-        dw = self.T / self.inertia[:, None]
-        p = {"id": self.ids, "x": self.x[:, 0], "y": self.x[:, 1], "z": self.x[:, 2],
-             "vx": self.v[:, 0], "vy": self.v[:, 1], "vz": self.v[:, 2],
-             "wx": self.w[:, 0], "wy": self.w[:, 1], "wz": self.w[:, 2],
-             "ax": a[:, 0], "ay": a[:, 1], "az": a[:, 2],
-             "dwx": dw[:, 0], "dwy": dw[:, 1], "dwz": dw[:, 2],
-             "mass": self.mass, "radius": self.radius}
-        ri, rj = self.rec_i[:npair], self.rec_j[:npair]
-        c, f = self.rec_c[:npair], self.rec_f[:npair]
-        contacts = {"i": self.ids[ri], "j": self.ids[rj], "cx": c[:, 0], "cy": c[:, 1],
-                    "cz": c[:, 2], "fx": f[:, 0], "fy": f[:, 1], "fz": f[:, 2]}
-        wi, wk = self.rec_w_i[:nwall], self.rec_w_k[:nwall]
-        wc, wf = self.rec_w_c[:nwall], self.rec_w_f[:nwall]
-        walls = {"i": self.ids[wi], "wall": np.array(self.wall_names, dtype=object)[wk],
-                 "cx": wc[:, 0], "cy": wc[:, 1], "cz": wc[:, 2],
-                 "fx": wf[:, 0], "fy": wf[:, 1], "fz": wf[:, 2]}
+    def _output_rows(self):
+        """This rank's part of the output (its owned particles, the contacts whose lower-gid
+        particle it owns, its wall contacts), as float64 rows."""
+        n = self.nown
+        a = self.F[:n] / self.mass[:n, None]
+        dw = self.T[:n] / self.inertia[:n, None]
+        prow = np.concatenate([self.gid[:n, None].astype(float), self.x[:n], self.v[:n],
+                               self.w[:n], a, dw, self.mass[:n, None], self.radius[:n, None]],
+                              axis=1)
+        npair, nwall = int(self.counts[K.C_PAIRS]), int(self.counts[K.C_WALLS])
+        ra, rb = self.rec_a[:npair], self.rec_b[:npair]
+        keep = ra < n
+        crow = np.concatenate([self.gid[ra[keep], None].astype(float),
+                               self.gid[rb[keep], None].astype(float),
+                               self.rec_c[:npair][keep], self.rec_f[:npair][keep]], axis=1)
+        wi = self.rec_w_i[:nwall]
+        wrow = np.concatenate([self.gid[wi, None].astype(float),
+                               self.rec_w_k[:nwall, None].astype(float),
+                               self.rec_w_c[:nwall], self.rec_w_f[:nwall]], axis=1)
+        return prow, crow, wrow
+
+    def _snapshot_of(self, rows):
+        prow, crow, wrow = (self.dom.gather_rows(r) for r in rows)
+        if self.rank != 0:
+            return None
+        prow = prow[np.argsort(prow[:, 0], kind="stable")]
+        crow = crow[np.lexsort((crow[:, 1], crow[:, 0]))]
+        wrow = wrow[np.lexsort((wrow[:, 1], wrow[:, 0]))]
+        p = {"id": prow[:, 0].astype(np.int64)}
+        for k, name in enumerate(("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "ax",
+                                  "ay", "az", "dwx", "dwy", "dwz", "mass", "radius")):
+            p[name] = prow[:, 1 + k]
+        contacts = {"i": crow[:, 0].astype(np.int64), "j": crow[:, 1].astype(np.int64)}
+        walls = {"i": wrow[:, 0].astype(np.int64),
+                 "wall": np.array(self.wall_names, dtype=object)[wrow[:, 1].astype(np.int64)]}
+        for k, name in enumerate(("cx", "cy", "cz", "fx", "fy", "fz")):
+            contacts[name] = crow[:, 2 + k]
+            walls[name] = wrow[:, 2 + k]
         return sg.Snapshot(p, contacts, walls, gravity=self.gravity, time=self.time,
                            step=self.step, walls=True, domain=(self.box_lo, self.box_hi),
                            source={"format": "refdem", "case": self.case.source})
 
-    # ------------------------------------------------------------------ checkpoints
-    _STATE = ("radius", "ids", "mass", "inertia", "x", "v", "w", "F", "T", "x_ref", "near",
-              "whist", "energy", "counts")
+    def snapshot(self):
+        """The current state as a stressgrid Snapshot (on rank 0; None on the other ranks;
+        collective): particles in id order with this step's exact accelerations, every contact
+        with its contact point and force, every wall contact."""
+        return self._snapshot_of(self._output_rows())
 
+    def local_snapshot(self) -> sg.Snapshot:
+        """This rank's owned particles and ghosts with every contact it computed (for
+        ``stressgrid.partial_sums(..., owned=...)``); the ghosts' accelerations are zero."""
+        nloc, n = len(self.gid), self.nown
+        acc = np.zeros((nloc, 3))
+        dw = np.zeros((nloc, 3))
+        acc[:n] = self.F[:n] / self.mass[:n, None]
+        dw[:n] = self.T[:n] / self.inertia[:n, None]
+        p = {"id": self.gid, "mass": self.mass, "radius": self.radius}
+        for a, c in enumerate("xyz"):
+            p[c] = self.x[:, a]
+            p["v" + c] = self.v[:, a]
+            p["w" + c] = self.w[:, a]
+            p["a" + c] = acc[:, a]
+            p["dw" + c] = dw[:, a]
+        npair, nwall = int(self.counts[K.C_PAIRS]), int(self.counts[K.C_WALLS])
+        ra, rb = self.rec_a[:npair], self.rec_b[:npair]
+        contacts = {"i": self.gid[ra], "j": self.gid[rb]}
+        wi = self.rec_w_i[:nwall]
+        walls = {"i": self.gid[wi],
+                 "wall": np.array(self.wall_names, dtype=object)[self.rec_w_k[:nwall]]}
+        for a, c in enumerate("xyz"):
+            contacts["c" + c] = self.rec_c[:npair, a]
+            contacts["f" + c] = self.rec_f[:npair, a]
+            walls["c" + c] = self.rec_w_c[:nwall, a]
+            walls["f" + c] = self.rec_w_f[:nwall, a]
+        return sg.Snapshot(p, contacts, walls, gravity=self.gravity, time=self.time,
+                           step=self.step, walls=True, domain=(self.box_lo, self.box_hi))
+
+    def grid_bounds(self):
+        """The [grid]'s bounds: the container, or the particles' current extent (collective)."""
+        if self.case.grid.bounds == "container":
+            return self.box_lo.copy(), self.box_hi.copy()
+        n = self.nown
+        lo = (self.x[:n] - self.radius[:n, None]).min(axis=0) if n else np.full(3, np.inf)
+        hi = (self.x[:n] + self.radius[:n, None]).max(axis=0) if n else np.full(3, -np.inf)
+        buf = np.concatenate([-lo, hi])
+        self.dom.allreduce_max(buf)
+        return -buf[:3], buf[3:]
+
+    def stress_field(self, formula=None) -> sg.StressField:
+        """The [grid]'s stress now, every rank summing its own particles (its ghosts' and walls'
+        contacts as external) and one Allreduce adding them (collective)."""
+        g = self.case.grid
+        formula = formula or g.formula
+        lo, hi = self.grid_bounds()
+        grid = sg.Grid(lo, hi, g.shape)
+        snap = self.local_snapshot()
+        owned = np.zeros(len(self.gid), np.bool_)
+        owned[:self.nown] = True
+        ps = sg.partial_sums(snap, grid, formulas=[formula], owned=owned)
+        self.dom.allreduce_sum(ps.buffer)
+        return sg.StressField(ps, formula)
+
+    # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, path, overwrite=False):
         """Write everything the next step depends on (positions, velocities, this step's forces,
-        the pair list with its springs, wall springs, energy counters) to HDF5, so that a
-        restarted run continues exactly as the uninterrupted one would."""
+        every contact's spring, wall springs, energy counters) to HDF5 (collective; rank 0
+        writes), so that a run restarted with any number of ranks continues exactly as the
+        uninterrupted one would."""
         import h5py
 
         p = Path(path)
         if p.exists() and not overwrite:
             raise cfg.ConfigError(f"{p}: exists; not overwritten (use --force)")
-        lp = int(self.counts[4])
-        m = int(self.nb_start[lp, -1])
-        tmp = p.with_name(p.name + ".part")
-        with h5py.File(tmp, "w") as f:
-            f.attrs["format"] = "refdem-checkpoint"
-            f.attrs["schema_version"] = 1
-            f.attrs["step"] = self.step
-            f.attrs["time"] = self.time
-            f.attrs["case"] = str(self.case.source)
-            for name in self._STATE:
-                f[name] = getattr(self, name)
-            f["nb_start"] = self.nb_start[lp]
-            f["nb_j"] = self.nb_j[lp, :m]
-            f["nb_s"] = self.nb_s[lp, :m]
-        tmp.replace(p)
+        self._springs_to_slots()
+        n = self.nown
+        rows = np.concatenate([self._owned_rows(), self.F[:n], self.T[:n]], axis=1)
+        slots = self._slot_rows()
+        owner = np.repeat(self.gid[:n], self.hist_n[:n]).astype(float)
+        slots = np.concatenate([owner[:, None], slots], axis=1)
+        rows = self.dom.gather_rows(rows)
+        slots = self.dom.gather_rows(slots)
+        energy = self._sum(self.energy)
+        if self.rank == 0:
+            rows = rows[np.argsort(rows[:, 0], kind="stable")]
+            slots = slots[np.lexsort((slots[:, 1], slots[:, 0]))]
+            tmp = p.with_name(p.name + ".part")
+            with h5py.File(tmp, "w") as f:
+                f.attrs["format"] = "refdem-checkpoint"
+                f.attrs["schema_version"] = 2
+                f.attrs["step"] = self.step
+                f.attrs["time"] = self.time
+                f.attrs["case"] = str(self.case.source)
+                f.attrs["ranks"] = self.size
+                f["ids"] = rows[:, 0].astype(np.int64)
+                f["radius"] = rows[:, 1]
+                f["x"] = rows[:, 4:7]
+                f["v"] = rows[:, 7:10]
+                f["w"] = rows[:, 10:13]
+                f["whist"] = rows[:, 13:31].reshape(-1, 6, 3)
+                f["F"] = rows[:, 31:34]
+                f["T"] = rows[:, 34:37]
+                f["slots"] = slots
+                f["energy"] = energy
+            tmp.replace(p)
+        if self.size > 1:
+            self.comm.Barrier()
         return p
 
     @classmethod
     def from_checkpoint(cls, path, case, **kwargs):
-        """A simulation of ``case`` (a Case, a dict or a TOML path) continued from a checkpoint."""
+        """A simulation of ``case`` (a Case, a dict or a TOML path) continued from a checkpoint
+        (written with any number of ranks)."""
         import h5py
 
         case = case if isinstance(case, cfg.Case) else (
@@ -363,134 +688,132 @@ class Simulation:
         with f:
             if f.attrs.get("format") != "refdem-checkpoint":
                 raise cfg.ConfigError(f"{p}: not a refdem checkpoint")
-            state = {name: f[name][()] for name in cls._STATE}
-            nb = (f["nb_start"][()], f["nb_j"][()], f["nb_s"][()])
+            if int(f.attrs.get("schema_version", 0)) != 2:
+                raise cfg.ConfigError(f"{p}: checkpoint schema {f.attrs.get('schema_version')} "
+                                      f"is not the one this refdem reads (2)")
+            state = {name: f[name][()] for name in ("ids", "radius", "x", "v", "w", "whist",
+                                                    "F", "T", "slots", "energy")}
             step, t = int(f.attrs["step"]), float(f.attrs["time"])
-        sim = cls(case, state={"x": state["x"], "radius": state["radius"], "v": state["v"],
-                               "w": state["w"], "check": False}, **kwargs)
-        for name in cls._STATE:
-            getattr(sim, name)[...] = state[name]
-        m = len(nb[1])
-        if m > sim.cap:
-            sim._allocate_list(m + m // 4 + 64)
-        lp = int(sim.counts[4])
-        sim.nb_start[lp] = nb[0]
-        sim.nb_j[lp, :m] = nb[1]
-        sim.nb_s[lp, :m] = nb[2]
+        state["gid"] = state.pop("ids")
+        state["check"] = False
+        sim = cls(case, state=state, **kwargs)
+        if sim.rank == 0:
+            sim.energy[:] = state["energy"]
         sim.step, sim.time = step, t
+        sim._last_rows = sim._output_rows()
         return sim
 
     def write_data_file(self, path, overwrite=False):
         """Write the particles as a LAMMPS/LIGGGHTS data file (``atom_style granular`` /
         ``sphere``: ``id type diameter density x y z``, then ``Velocities``), so a peer engine
-        can start from the same state."""
+        can start from the same state (one rank)."""
         p = Path(path)
         if p.exists() and not overwrite:
             raise cfg.ConfigError(f"{p}: exists; not overwritten (use --force)")
         lo, hi = self.box_lo, self.box_hi
         density = self.case.material.density
+        n = self.nown
         lines = [f"refdem state at step {self.step} (t = {self.time:.9g} s)", "",
-                 f"{self.n} atoms", "1 atom types", "",
+                 f"{n} atoms", "1 atom types", "",
                  f"{lo[0]:.17g} {hi[0]:.17g} xlo xhi", f"{lo[1]:.17g} {hi[1]:.17g} ylo yhi",
                  f"{lo[2]:.17g} {hi[2]:.17g} zlo zhi", "", "Atoms", ""]
-        for k in range(self.n):
+        for k in range(n):
             x = self.x[k]
-            lines.append(f"{self.ids[k]} 1 {2 * self.radius[k]:.17g} {density:.17g} "
+            lines.append(f"{self.gid[k]} 1 {2 * self.radius[k]:.17g} {density:.17g} "
                          f"{x[0]:.17g} {x[1]:.17g} {x[2]:.17g}")
         lines += ["", "Velocities", ""]
-        for k in range(self.n):
+        for k in range(n):
             v, w = self.v[k], self.w[k]
-            lines.append(f"{self.ids[k]} {v[0]:.17g} {v[1]:.17g} {v[2]:.17g} "
+            lines.append(f"{self.gid[k]} {v[0]:.17g} {v[1]:.17g} {v[2]:.17g} "
                          f"{w[0]:.17g} {w[1]:.17g} {w[2]:.17g}")
         p.write_text("\n".join(lines) + "\n")
         return p
 
     def trim(self, height):
-        """Remove the particles whose centre is above ``height`` (their contacts go too)."""
-        keep = self.x[:, 2] <= height
-        if keep.all():
+        """Remove the particles whose centre is above ``height`` (their contacts go too);
+        collective. Returns how many were removed."""
+        self._springs_to_slots()
+        n = self.nown
+        keep = self.x[:n, 2] <= height
+        removed = int(self._sum([np.count_nonzero(~keep)])[0])
+        if removed == 0:
             return 0
-        old_index = np.flatnonzero(keep)
-        new_of_old = np.full(self.n, -1, np.int64)
-        new_of_old[old_index] = np.arange(len(old_index))
-        for name in ("radius", "ids", "mass", "inertia"):
-            setattr(self, name, getattr(self, name)[keep].copy())
-        for name in ("x", "v", "w", "F", "T"):
-            setattr(self, name, np.ascontiguousarray(getattr(self, name)[keep]))
-        lp = int(self.counts[4])
-        st = self.nb_start[lp]
-        m = int(st[-1])
-        pi = np.repeat(np.arange(len(keep)), np.diff(st))
-        pj = self.nb_j[lp, :m]
-        ok = keep[pi] & keep[pj]
-        new_i = new_of_old[pi[ok]]
-        new_j = new_of_old[pj[ok]]
-        springs = self.nb_s[lp, :m][ok]
-        n_new = int(keep.sum())
-        start = np.zeros(n_new + 1, np.int64)
-        start[1:] = np.cumsum(np.bincount(new_i, minlength=n_new))
-        self.n_keep_list = (start, new_j, springs)
-        self.whist = np.ascontiguousarray(self.whist[keep])
-        self.order = np.zeros(self.n, np.int64)
-        self.cell_of = np.zeros(self.n, np.int64)
-        self.x_ref = self.x.copy()
-        self.near = np.zeros(self.n, np.int64)
-        start, new_j, springs = self.n_keep_list
-        del self.n_keep_list
-        self._allocate_list(self.cap)
-        self.counts[4] = 0
-        m = len(new_j)
-        self.nb_start[0] = start
-        self.nb_j[0, :m] = new_j
-        self.nb_s[0, :m] = springs
-        removed = int((~keep).sum())
-        # the forces of the trimmed bed (the list is rebuilt, carrying the springs over)
-        self._compute_forces(rebuild=True)
+        self._keep_owned(keep)
+        self.n -= removed
+        self._rebuild()
+        # the forces of the trimmed bed (springs carried over)
+        self._force(True)
         return removed
+
+    def _keep_owned(self, keep):
+        n = self.nown
+        for name in ("gid", "radius", "mass", "inertia"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
+        for name in ("x", "v", "w", "F", "T", "x_ref"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
+        for name in ("whist", "hist_n", "hist_gid", "hist_s"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
+        self.nown = int(keep.sum())
+        self._cap_list_clear()
+
+    def _cap_list_clear(self):
+        """Forget the pair list (its indices refer to removed particles)."""
+        self.row_start = np.zeros(len(self.gid) + 1, np.int64)
+        self.nb_j = self._nb_j[:0]
+        self.nb_s = self._nb_s[:0]
 
     # ------------------------------------------------------------------ a whole run
     def run(self) -> RunResult:
         case = self.case
         r = case.run
         dt = r.dt
-        if dt > 0.5 * self.rayleigh:
+        root = self.rank == 0
+        if dt > 0.5 * self.rayleigh and root:
             print(f"refdem: warning: dt = {dt:g} s is {dt / self.rayleigh:.2f} of the Rayleigh "
                   f"time {self.rayleigh:.3g} s (above 0.5)", file=sys.stderr)
         out = self.out_dir
-        out.mkdir(parents=True, exist_ok=True)
+        # every rank checks (the same shared files), so every rank stops alike
         for name in ("frames.h5", "final.h5", "energy.csv", "grid_stress.csv", "checkpoint.h5"):
             if (out / name).exists() and not self.overwrite:
                 raise cfg.ConfigError(f"{out / name}: exists; not overwritten (use --force)")
+        if root:
+            out.mkdir(parents=True, exist_ok=True)
+        if self.size > 1:
+            self.comm.Barrier()
         max_steps = r.steps if r.steps is not None else int(math.ceil(r.max_time / dt))
         if r.steps is not None and r.max_time is not None:
             max_steps = min(max_steps, int(math.ceil(r.max_time / dt)))
         writer = sg.FrameWriter(out / "frames.h5", overwrite=self.overwrite) \
-            if case.output.every > 0 and case.output.frames else None
+            if root and case.output.every > 0 and case.output.frames else None
         energy_rows, grid_rows = [], []
         t0 = time.perf_counter()
+        self._t0, self._step0 = t0, self.step
         last_log = t0
         at_rest = False
         rms = worst = float("nan")
+        ck = case.output.checkpoint_every
         # steps and max_time count from the start of the run, also after a restart
         phases = [("deposit", max(max_steps - self.step, 0))]
-        last_good = None
         try:
             for phase, limit in phases:
                 begin = self.step
                 while self.step - begin < limit:
                     chunk = r.check_every
-                    if case.output.every > 0:
-                        to_out = case.output.every - (self.step % case.output.every)
-                        chunk = min(chunk, to_out)
+                    for every in (case.output.every, ck):
+                        if every > 0:
+                            chunk = min(chunk, every - (self.step % every))
                     chunk = min(chunk, limit - (self.step - begin))
-                    last_good = (self.x.copy(), self.v.copy(), self.w.copy(), self.F.copy(),
-                                 self.T.copy(), self.counts.copy(), self.step, self.time)
                     self.advance(chunk)
+                    self._last_rows = self._output_rows()
                     if case.output.every > 0 and self.step % case.output.every == 0:
-                        snap = self.snapshot()
+                        snap = self._snapshot_of(self._last_rows)
                         if writer is not None:
                             writer.append(snap)
-                        grid_rows.append(self._grid_rows(snap))
+                        grid_rows.append(self._grid_rows())
+                        if case.output.blocks:
+                            self.write_blocks(out / "blocks" / f"blocks_{self.step:09d}.vtu")
+                    if ck > 0 and self.step % ck == 0:
+                        self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
                     if self.step % r.check_every == 0 or self.step - begin >= limit:
                         rms, worst = self.rest_measures()
                         e = self.energies()
@@ -512,48 +835,92 @@ class Simulation:
                     if case.trim.settle and r.until_rest:
                         at_rest = False
                         phases.append(("settle", max_steps))
-        except RunError:
-            if last_good is not None:
-                # the state at the start of the failed chunk, with the forces and contacts
-                # recorded at its last step (the record arrays still hold them)
-                x, v, w, F, T, counts, step, t_good = last_good
-                self.x[:], self.v[:], self.w[:], self.F[:], self.T[:] = x, v, w, F, T
-                self.counts[:2] = counts[:2]
-                self.step, self.time = step, t_good
-                sg.write(out / "final.h5", self.snapshot(), overwrite=True)
-            raise
+        except RunError as exc:
+            # the state at the end of the last good chunk, with the contacts of its last step
+            snap = self._snapshot_of(self._last_rows)
+            if root:
+                sg.write(out / "final.h5", snap, overwrite=True)
+            raise RunError(f"{exc}; the last good state was written") from None
         finally:
             if writer is not None:
                 writer.close()
         wall = time.perf_counter() - t0
         final = self.snapshot()
         meta_rest = at_rest if r.until_rest else None
-        sg.write(out / "final.h5", final, overwrite=self.overwrite)
-        self.save_checkpoint(out / "checkpoint.h5", overwrite=self.overwrite)
-        self._write_csv(out / "energy.csv", energy_rows)
+        if root:
+            sg.write(out / "final.h5", final, overwrite=self.overwrite)
+        self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
         if not grid_rows:
-            grid_rows.append(self._grid_rows(final))
-        self._write_csv(out / "grid_stress.csv", [row for rows in grid_rows for row in rows])
-        if r.until_rest and not at_rest and self.progress:
-            print(f"refdem: max_time reached at t = {self.time:g} s before rest (rms speed "
-                  f"{rms:.3g} m/s, largest unbalanced force {worst:.3g} x weight); the final "
-                  f"state is not at rest", file=sys.stderr)
-        with open(out / "run.txt", "w") as fh:
-            fh.write(f"steps {self.step}\ntime {self.time}\nat_rest {meta_rest}\n"
-                     f"rms_speed {rms}\nmax_unbalanced {worst}\nwall_seconds {wall}\n")
+            grid_rows.append(self._grid_rows())
+        field = self.stress_field()
+        migrated = int(self._sum([self.migrated])[0])
+        cross = int(self._sum([self.cross_pair_steps])[0]) // 2
+        if root:
+            self._write_csv(out / "energy.csv", energy_rows)
+            self._write_csv(out / "grid_stress.csv", [row for rows in grid_rows for row in rows])
+            field.to_vtk(out / "grid_stress.vti", overwrite=True)
+            if r.until_rest and not at_rest and self.progress:
+                print(f"refdem: max_time reached at t = {self.time:g} s before rest (rms speed "
+                      f"{rms:.3g} m/s, largest unbalanced force {worst:.3g} x weight); the "
+                      f"final state is not at rest", file=sys.stderr)
+            with open(out / "run.txt", "w") as fh:
+                fh.write(f"steps {self.step}\ntime {self.time}\nat_rest {meta_rest}\n"
+                         f"rms_speed {rms}\nmax_unbalanced {worst}\nwall_seconds {wall}\n"
+                         f"ranks {self.size}\nblocks {' '.join(map(str, self.dom.shape))}\n"
+                         f"migrated {migrated}\ncross_block_contact_steps {cross}\n"
+                         f"rebuilds {self.rebuilds}\n")
         if self.progress:
             self._log("done", t0, 0, self.step, rms, worst)
+            if self.size > 1:
+                print(f"refdem: {self.size} ranks, blocks {list(self.dom.shape)}: {migrated} "
+                      f"particles migrated, {cross} contact-steps across blocks",
+                      file=sys.stderr)
+        steps_run = self.step - self._step0
         return RunResult(self.step, self.time, bool(at_rest), float(rms), float(worst), wall,
-                         self.n * self.step / wall if wall > 0 else 0.0, out)
+                         self.n * steps_run / wall if wall > 0 else 0.0, out)
 
-    def _grid_rows(self, snap):
-        g = self.case.grid
-        bounds = (self.box_lo, self.box_hi) if g.bounds == "container" else None
-        field = sg.grid_stress(snap, g.formula, g.shape, bounds=bounds)
+    def _grid_rows(self):
+        field = self.stress_field()
+        if self.rank != 0:
+            return []
         t = field.to_frame()
         t.insert(0, "step", self.step)
         t.insert(1, "time", self.time)
         return t.to_dict("records")
+
+    def write_blocks(self, path):
+        """The block boundaries now (VTK unstructured grid, one hexahedron per block with its
+        rank and particle count; outer faces drawn at the particles' extent); collective."""
+        counts = np.zeros(self.size)
+        counts[self.rank] = self.nown
+        self.dom.allreduce_sum(counts)
+        lo, hi = self.dom.bounding_box(self.x[:self.nown])
+        if self.rank != 0:
+            return None
+        import pyvista as pv
+
+        cells, points = [], []
+        for r in range(self.size):
+            blo, bhi = self.dom.block_bounds(r)
+            blo = np.where(np.isfinite(blo), blo, lo - self.r_max)
+            bhi = np.where(np.isfinite(bhi), bhi, hi + self.r_max)
+            base = len(points)
+            for z in (0, 1):
+                for y, x in ((0, 0), (1, 0), (1, 1), (0, 1)):
+                    points.append([(blo, bhi)[x][0], (blo, bhi)[y][1], (blo, bhi)[z][2]])
+            cells.append([8] + list(range(base, base + 8)))
+        # VTK hexahedron order: bottom face then top face, counter-clockwise
+        pts = np.array(points)
+        order = [0, 3, 2, 1, 4, 7, 6, 5]
+        for c in cells:
+            c[1:] = [c[1 + k] for k in order]
+        grid = pv.UnstructuredGrid(np.array(cells).ravel(),
+                                   np.full(len(cells), pv.CellType.HEXAHEDRON), pts)
+        grid.cell_data["rank"] = np.arange(self.size)
+        grid.cell_data["particles"] = counts
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        grid.save(str(path))
+        return Path(path)
 
     @staticmethod
     def _write_csv(path, rows):
@@ -568,7 +935,7 @@ class Simulation:
 
     def _log(self, phase, t0, begin, limit, rms, worst):
         wall = time.perf_counter() - t0
-        steps = self.step
+        steps = self.step - self._step0
         rate = steps / wall if wall > 0 else 0.0
         left = max(limit - (self.step - begin), 0)
         eta = left / rate if rate > 0 else float("inf")

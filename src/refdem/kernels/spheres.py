@@ -1,23 +1,31 @@
 """Compiled loops for spheres: cell list, Verlet pair list, contact forces with history, walls,
-integration.
+integration, on one rank's local arrays.
 
-Arrays are struct-of-arrays (positions ``x (n, 3)``, ...). Pairs closer than
-``r_i + r_j + skin`` are listed in CSR rows of their lower index (``nb_start``, ``nb_j``), with
-each pair's tangential spring beside it (``nb_s``); two buffers (parity ``counts[4]``) let a
-rebuild carry the springs over. The list is rebuilt from a cell list when a particle has moved
-more than half the skin. A list longer than its capacity raises the overflow status; the caller
-grows the arrays and recomputes the forces of that step.
+Local arrays hold the ``nown`` particles this rank owns first, then its ghosts (copies of other
+ranks' particles near its block); with one rank there are no ghosts. Pairs closer than
+``r_i + r_j + skin`` with at least one owned particle are listed in CSR rows of the particle with
+the lower global id ``gid`` (``row_start``, ``nb_j``), each pair's tangential spring beside it
+(``nb_s``). The list is rebuilt when a particle has moved more than half the skin.
+
+Canonical order, so that a trajectory does not depend on how the domain is split: every pair is
+computed in lower-gid-first orientation, its force stored per pair, and each particle sums its
+pair forces in the order of its partners' global ids (``gather``, compiled without fast-math so
+that the order is kept), then its wall forces in wall order. A pair that spans two ranks is
+computed identically by both owners. Springs survive rebuilds and migrations through
+per-particle slots (partner gid, spring) filled by ``list_to_slots`` and read back by
+``slots_to_list``.
 """
 
 import math
 
 import numpy as np
+from numba import njit as _plain_njit
 
 from .._numba import njit
 from ..physics.hertz_mindlin import contact
 
 # status codes
-OK, OVERFLOW, LEFT_DOMAIN, NOT_FINITE = 0, 1, 2, 3
+OK, OVERFLOW, LEFT_DOMAIN, NOT_FINITE, REBUILD, SLOTS_FULL = range(6)
 
 # per-run scalar parameters (a float64 array, indices below)
 (P_DT, P_ESTAR, P_GSTAR, P_ESTAR_W, P_GSTAR_W, P_MU, P_MU_W, P_XI, P_XIT, P_LIMIT, P_SKIN, P_RT,
@@ -25,6 +33,9 @@ OK, OVERFLOW, LEFT_DOMAIN, NOT_FINITE = 0, 1, 2, 3
 NPARAM = 13
 # energy accumulators
 E_DAMP, E_FRIC, E_ELASTIC = range(3)
+# counts: touching pairs, wall contacts, status, particle, cross-rank touching pairs
+C_PAIRS, C_WALLS, C_STATUS, C_PARTICLE, C_CROSS = range(5)
+NCOUNTS = 5
 
 # the forward half-shell of neighbour cells (row 0 unused: the cell itself)
 SHELL = np.array([(0, 0, 0)] + [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
@@ -32,10 +43,9 @@ SHELL = np.array([(0, 0, 0)] + [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1,
 
 
 @njit
-def build_cells(x, lo, inv_cell, dims, start, order, cell_of):
-    """Counting sort of the particles into cells: particles of cell c are
+def build_cells(x, n, lo, inv_cell, dims, start, order, cell_of):
+    """Counting sort of the first ``n`` particles into cells: particles of cell c are
     ``order[start[c]:start[c + 1]]``. Returns False when a particle is outside the grid."""
-    n = x.shape[0]
     ncell = dims[0] * dims[1] * dims[2]
     for c in range(ncell + 1):
         start[c] = 0
@@ -60,17 +70,16 @@ def build_cells(x, lo, inv_cell, dims, start, order, cell_of):
 
 
 @njit
-def build_pairs(x, radius, skin, lo, inv_cell, dims, start, order, cell_of, old_start, old_j,
-                old_s, new_start, new_j, new_s, pi, pj):
-    """The Verlet pair list: every pair closer than ``r_i + r_j + skin``, as CSR rows of the
-    lower index i (``new_start``, ``new_j``), springs carried over from the old list.
+def build_pairs(x, radius, gid, nown, nloc, skin, lo, inv_cell, dims, start, order, cell_of,
+                pa, pb):
+    """Every pair closer than ``r_i + r_j + skin`` with at least one owned particle, oriented
+    lower gid first, into ``pa``, ``pb``. Cells must be at least ``2 r_max + skin`` wide.
 
     Returns the number of pairs, -1 when a particle is outside the cell grid, or -2 - needed
     when the capacity is too small.
     """
-    n = x.shape[0]
-    cap = new_j.shape[0]
-    if not build_cells(x, lo, inv_cell, dims, start, order, cell_of):
+    cap = pa.shape[0]
+    if not build_cells(x, nloc, lo, inv_cell, dims, start, order, cell_of):
         return -1
     nx = dims[0]
     ny = dims[1]
@@ -101,6 +110,8 @@ def build_pairs(x, radius, skin, lo, inv_cell, dims, start, order, cell_of, old_
                     first = m1 + 1
                 for m2 in range(first, start[cn + 1]):
                     q = order[m2]
+                    if p >= nown and q >= nown:
+                        continue
                     b0 = x[q, 0] - x[p, 0]
                     b1 = x[q, 1] - x[p, 1]
                     b2 = x[q, 2] - x[p, 2]
@@ -108,124 +119,174 @@ def build_pairs(x, radius, skin, lo, inv_cell, dims, start, order, cell_of, old_
                     if b0 * b0 + b1 * b1 + b2 * b2 >= reach * reach:
                         continue
                     if m < cap:
-                        pi[m] = p if p < q else q
-                        pj[m] = q if p < q else p
+                        if gid[p] < gid[q]:
+                            pa[m] = p
+                            pb[m] = q
+                        else:
+                            pa[m] = q
+                            pb[m] = p
                     m += 1
     if m > cap:
         return -2 - m
-    # counting sort by i
-    for i in range(n + 1):
-        new_start[i] = 0
-    for k in range(m):
-        new_start[pi[k] + 1] += 1
-    for i in range(n):
-        new_start[i + 1] += new_start[i]
-    for i in range(n):
-        cell_of[i] = new_start[i]           # reused as the fill pointer
-    for k in range(m):
-        i = pi[k]
-        slot = cell_of[i]
-        new_j[slot] = pj[k]
-        cell_of[i] = slot + 1
-    # springs of pairs that were already listed
-    for i in range(n):
-        o0 = old_start[i]
-        o1 = old_start[i + 1]
-        for k in range(new_start[i], new_start[i + 1]):
-            j = new_j[k]
-            new_s[k, 0] = 0.0
-            new_s[k, 1] = 0.0
-            new_s[k, 2] = 0.0
-            for q in range(o0, o1):
-                if old_j[q] == j:
-                    new_s[k, 0] = old_s[q, 0]
-                    new_s[k, 1] = old_s[q, 1]
-                    new_s[k, 2] = old_s[q, 2]
-                    break
     return m
 
 
 @njit
-def forces(x, v, w, radius, mass, gravity, walls_p, walls_n, walls_on, lo, inv_cell, dims,
-           start, order, cell_of, x_ref, nb_start, nb_j, nb_s, pi, pj, near, whist, F, T, prm,
-           energy, record, rec_i, rec_j, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f,
-           counts, rebuild):
-    """All contact forces and torques of one step, gravity included.
+def pair_rows(pa, pb, m, nloc, row_start, nb_j):
+    """CSR rows of the first particle of each pair (a counting sort)."""
+    for i in range(nloc + 1):
+        row_start[i] = 0
+    for k in range(m):
+        row_start[pa[k] + 1] += 1
+    for i in range(nloc):
+        row_start[i + 1] += row_start[i]
+    fill = row_start[:nloc].copy()
+    for k in range(m):
+        a = pa[k]
+        nb_j[fill[a]] = pb[k]
+        fill[a] += 1
 
-    The pair list of parity ``counts[4]`` is rebuilt (into the other parity) when ``rebuild``
-    or when a particle has moved more than half the skin since the last build. With
-    ``record`` every contact's particle indices, contact point and force on i are written to
-    the ``rec_*`` arrays. ``counts`` returns (pair contacts, wall contacts, status, particle,
-    list parity, listed pairs, rebuilds).
-    """
-    n = x.shape[0]
+
+@njit
+def list_to_slots(nown, gid, row_start, nb_j, nb_s, hist_n, hist_gid, hist_s):
+    """Copy every non-zero spring of the list to the slots of its owned particles (partner
+    gid and spring, the spring in the pair's lower-gid-first orientation). Returns False when
+    a particle has more springs than slots."""
+    nslot = hist_gid.shape[1]
+    for i in range(nown):
+        hist_n[i] = 0
+    nloc = row_start.shape[0] - 1
+    for a in range(nloc):
+        for k in range(row_start[a], row_start[a + 1]):
+            if nb_s[k, 0] == 0.0 and nb_s[k, 1] == 0.0 and nb_s[k, 2] == 0.0:
+                continue
+            b = nb_j[k]
+            for side in range(2):
+                o = a if side == 0 else b
+                if o >= nown:
+                    continue
+                h = hist_n[o]
+                if h >= nslot:
+                    return False
+                hist_gid[o, h] = gid[b] if side == 0 else gid[a]
+                hist_s[o, h, 0] = nb_s[k, 0]
+                hist_s[o, h, 1] = nb_s[k, 1]
+                hist_s[o, h, 2] = nb_s[k, 2]
+                hist_n[o] = h + 1
+    return True
+
+
+@njit
+def slots_to_list(nown, gid, row_start, nb_j, nb_s, hist_n, hist_gid, hist_s):
+    """The springs of a new list, from the slots of the pair's owned particle."""
+    nloc = row_start.shape[0] - 1
+    for a in range(nloc):
+        for k in range(row_start[a], row_start[a + 1]):
+            b = nb_j[k]
+            o = a if a < nown else b
+            partner = gid[b] if o == a else gid[a]
+            nb_s[k, 0] = 0.0
+            nb_s[k, 1] = 0.0
+            nb_s[k, 2] = 0.0
+            for h in range(hist_n[o]):
+                if hist_gid[o, h] == partner:
+                    nb_s[k, 0] = hist_s[o, h, 0]
+                    nb_s[k, 1] = hist_s[o, h, 1]
+                    nb_s[k, 2] = hist_s[o, h, 2]
+                    break
+
+
+@njit
+def incidence(nown, gid, row_start, nb_j, inc_start, inc_k, inc_side):
+    """For every owned particle, its pairs (``inc_k``) and its side in each (0: first, 1:
+    second), sorted by the partner's gid: the order ``gather`` sums them in."""
+    nloc = row_start.shape[0] - 1
+    for i in range(nown + 1):
+        inc_start[i] = 0
+    for a in range(nloc):
+        for k in range(row_start[a], row_start[a + 1]):
+            if a < nown:
+                inc_start[a + 1] += 1
+            b = nb_j[k]
+            if b < nown:
+                inc_start[b + 1] += 1
+    for i in range(nown):
+        inc_start[i + 1] += inc_start[i]
+    fill = inc_start[:nown].copy()
+    key = np.empty(inc_k.shape[0], np.int64)
+    for a in range(nloc):
+        for k in range(row_start[a], row_start[a + 1]):
+            b = nb_j[k]
+            if a < nown:
+                q = fill[a]
+                inc_k[q] = k
+                inc_side[q] = 0
+                key[q] = gid[b]
+                fill[a] = q + 1
+            if b < nown:
+                q = fill[b]
+                inc_k[q] = k
+                inc_side[q] = 1
+                key[q] = gid[a]
+                fill[b] = q + 1
+    # insertion sort of each (short) row by partner gid
+    for i in range(nown):
+        for q in range(inc_start[i] + 1, inc_start[i + 1]):
+            kk = key[q]
+            k0 = inc_k[q]
+            s0 = inc_side[q]
+            r = q - 1
+            while r >= inc_start[i] and key[r] > kk:
+                key[r + 1] = key[r]
+                inc_k[r + 1] = inc_k[r]
+                inc_side[r + 1] = inc_side[r]
+                r -= 1
+            key[r + 1] = kk
+            inc_k[r + 1] = k0
+            inc_side[r + 1] = s0
+
+
+@njit
+def wall_masks(x, radius, nown, skin, walls_p, walls_n, walls_on, near):
+    """For each owned particle, the walls it can reach before the next rebuild (a bit mask)."""
+    for i in range(nown):
+        mask = 0
+        for k in range(walls_p.shape[0]):
+            if walls_on[k]:
+                dist = (x[i, 0] - walls_p[k, 0]) * walls_n[k, 0] + \
+                    (x[i, 1] - walls_p[k, 1]) * walls_n[k, 1] + \
+                    (x[i, 2] - walls_p[k, 2]) * walls_n[k, 2]
+                if dist < radius[i] + skin:
+                    mask |= 1 << k
+        near[i] = mask
+
+
+@njit
+def pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj, prm, energy,
+                record, rec_a, rec_b, rec_c, rec_f, counts):
+    """Every listed pair's force on its first particle (``pf``) and the torques on its first
+    and second particle (``pti``, ``ptj``); springs updated. Energies are counted by the rank
+    that owns the pair's first particle. With ``record`` every touching pair's local indices,
+    contact point and force on the first particle are written to the ``rec_*`` arrays."""
+    nloc = row_start.shape[0] - 1
     dt = prm[P_DT]
-    skin = prm[P_SKIN]
     limit = prm[P_LIMIT] > 0.5
-    lp = counts[4]
-    half = 0.25 * skin * skin
-    for i in range(n):
-        F[i, 0] = mass[i] * gravity[0]
-        F[i, 1] = mass[i] * gravity[1]
-        F[i, 2] = mass[i] * gravity[2]
-        T[i, 0] = 0.0
-        T[i, 1] = 0.0
-        T[i, 2] = 0.0
-        d0 = x[i, 0] - x_ref[i, 0]
-        d1 = x[i, 1] - x_ref[i, 1]
-        d2 = x[i, 2] - x_ref[i, 2]
-        if d0 * d0 + d1 * d1 + d2 * d2 > half:
-            rebuild = True
-    if rebuild:
-        m = build_pairs(x, radius, skin, lo, inv_cell, dims, start, order, cell_of,
-                        nb_start[lp], nb_j[lp], nb_s[lp], nb_start[1 - lp], nb_j[1 - lp],
-                        nb_s[1 - lp], pi, pj)
-        if m == -1:
-            for i in range(n):
-                if cell_of[i] < 0:
-                    counts[3] = i
-            counts[2] = LEFT_DOMAIN
-            return
-        if m < -1:
-            counts[5] = -2 - m
-            counts[2] = OVERFLOW
-            return
-        lp = 1 - lp
-        counts[4] = lp
-        counts[5] = m
-        counts[6] += 1
-        for i in range(n):
-            for a in range(3):
-                x_ref[i, a] = x[i, a]
-            # the walls this particle can reach before the next rebuild (a bit mask)
-            mask = 0
-            for k in range(walls_p.shape[0]):
-                if walls_on[k]:
-                    dist = (x[i, 0] - walls_p[k, 0]) * walls_n[k, 0] + \
-                        (x[i, 1] - walls_p[k, 1]) * walls_n[k, 1] + \
-                        (x[i, 2] - walls_p[k, 2]) * walls_n[k, 2]
-                    if dist < radius[i] + skin:
-                        mask |= 1 << k
-            near[i] = mask
-    starts = nb_start[lp]
-    js = nb_j[lp]
-    springs = nb_s[lp]
-    npair = 0
-    e_el = 0.0
-    e_damp = 0.0
-    e_fric = 0.0
     estar = prm[P_ESTAR]
     gstar = prm[P_GSTAR]
     rt = prm[P_RT]
     mu = prm[P_MU]
     xi = prm[P_XI]
     xit = prm[P_XIT]
-    for i in range(n):
-        k0 = starts[i]
-        k1 = starts[i + 1]
+    npair = 0
+    ncross = 0
+    e_el = 0.0
+    e_damp = 0.0
+    e_fric = 0.0
+    for i in range(nloc):
+        k0 = row_start[i]
+        k1 = row_start[i + 1]
         if k0 == k1:
             continue
-        # particle i's data in registers; its force and torque summed locally
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         xi2 = x[i, 2]
@@ -237,10 +298,9 @@ def forces(x, v, w, radius, mass, gravity, walls_p, walls_n, walls_on, lo, inv_c
         wi0 = w[i, 0]
         wi1 = w[i, 1]
         wi2 = w[i, 2]
-        fi0 = fi1 = fi2 = 0.0
-        ti0 = ti1 = ti2 = 0.0
+        mine = i < nown
         for k in range(k0, k1):
-            j = js[k]
+            j = nb_j[k]
             b0 = x[j, 0] - xi0
             b1 = x[j, 1] - xi1
             b2 = x[j, 2] - xi2
@@ -248,9 +308,13 @@ def forces(x, v, w, radius, mass, gravity, walls_p, walls_n, walls_on, lo, inv_c
             rsum = ri + rj
             dist2 = b0 * b0 + b1 * b1 + b2 * b2
             if dist2 >= rsum * rsum:
-                springs[k, 0] = 0.0
-                springs[k, 1] = 0.0
-                springs[k, 2] = 0.0
+                nb_s[k, 0] = 0.0
+                nb_s[k, 1] = 0.0
+                nb_s[k, 2] = 0.0
+                for a in range(3):
+                    pf[k, a] = 0.0
+                    pti[k, a] = 0.0
+                    ptj[k, a] = 0.0
                 continue
             dist = math.sqrt(dist2)
             inv = 1.0 / dist
@@ -269,34 +333,34 @@ def forces(x, v, w, radius, mass, gravity, walls_p, walls_n, walls_on, lo, inv_c
             vj2 = v[j, 2] - (w[j, 0] * n1 - w[j, 1] * n0) * lj
             mj = mass[j]
             f0, f1, f2, s0, s1, s2, fn, ed, ef, ee = contact(
-                d, n0, n1, n2, vj0 - vi0, vj1 - vi1, vj2 - vi2, springs[k, 0], springs[k, 1],
-                springs[k, 2], ri * rj / rsum, estar, gstar, rt, mi * mj / (mi + mj), mu, xi,
+                d, n0, n1, n2, vj0 - vi0, vj1 - vi1, vj2 - vi2, nb_s[k, 0], nb_s[k, 1],
+                nb_s[k, 2], ri * rj / rsum, estar, gstar, rt, mi * mj / (mi + mj), mu, xi,
                 xit, dt, limit, record)
-            springs[k, 0] = s0
-            springs[k, 1] = s1
-            springs[k, 2] = s2
-            e_damp += ed
-            e_fric += ef
-            e_el += ee
-            fi0 += f0
-            fi1 += f1
-            fi2 += f2
-            F[j, 0] -= f0
-            F[j, 1] -= f1
-            F[j, 2] -= f2
+            nb_s[k, 0] = s0
+            nb_s[k, 1] = s1
+            nb_s[k, 2] = s2
+            if mine:
+                e_damp += ed
+                e_fric += ef
+                e_el += ee
+            if mine != (j < nown):
+                ncross += 1
+            pf[k, 0] = f0
+            pf[k, 1] = f1
+            pf[k, 2] = f2
             # torques: (c - x_i) x f  and  (c - x_j) x (-f)
             c0 = n1 * f2 - n2 * f1
             c1 = n2 * f0 - n0 * f2
             c2 = n0 * f1 - n1 * f0
-            ti0 += li * c0
-            ti1 += li * c1
-            ti2 += li * c2
-            T[j, 0] += lj * c0
-            T[j, 1] += lj * c1
-            T[j, 2] += lj * c2
+            pti[k, 0] = li * c0
+            pti[k, 1] = li * c1
+            pti[k, 2] = li * c2
+            ptj[k, 0] = lj * c0
+            ptj[k, 1] = lj * c1
+            ptj[k, 2] = lj * c2
             if record:
-                rec_i[npair] = i
-                rec_j[npair] = j
+                rec_a[npair] = i
+                rec_b[npair] = j
                 rec_c[npair, 0] = xi0 + li * n0
                 rec_c[npair, 1] = xi1 + li * n1
                 rec_c[npair, 2] = xi2 + li * n2
@@ -304,15 +368,61 @@ def forces(x, v, w, radius, mass, gravity, walls_p, walls_n, walls_on, lo, inv_c
                 rec_f[npair, 1] = f1
                 rec_f[npair, 2] = f2
             npair += 1
-        F[i, 0] += fi0
-        F[i, 1] += fi1
-        F[i, 2] += fi2
-        T[i, 0] += ti0
-        T[i, 1] += ti1
-        T[i, 2] += ti2
+    energy[E_DAMP] += e_damp
+    energy[E_FRIC] += e_fric
+    if record:
+        energy[E_ELASTIC] = e_el
+    counts[C_PAIRS] = npair
+    counts[C_CROSS] = ncross
+
+
+@_plain_njit(cache=True)
+def gather(nown, mass, gravity, inc_start, inc_k, inc_side, pf, pti, ptj, F, T):
+    """Each owned particle's weight plus its pair forces and torques, summed in its partners'
+    gid order (no fast-math: the order is the canonical one)."""
+    for p in range(nown):
+        f0 = mass[p] * gravity[0]
+        f1 = mass[p] * gravity[1]
+        f2 = mass[p] * gravity[2]
+        t0 = 0.0
+        t1 = 0.0
+        t2 = 0.0
+        for q in range(inc_start[p], inc_start[p + 1]):
+            k = inc_k[q]
+            if inc_side[q] == 0:
+                f0 += pf[k, 0]
+                f1 += pf[k, 1]
+                f2 += pf[k, 2]
+                t0 += pti[k, 0]
+                t1 += pti[k, 1]
+                t2 += pti[k, 2]
+            else:
+                f0 -= pf[k, 0]
+                f1 -= pf[k, 1]
+                f2 -= pf[k, 2]
+                t0 += ptj[k, 0]
+                t1 += ptj[k, 1]
+                t2 += ptj[k, 2]
+        F[p, 0] = f0
+        F[p, 1] = f1
+        F[p, 2] = f2
+        T[p, 0] = t0
+        T[p, 1] = t1
+        T[p, 2] = t2
+
+
+@njit
+def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T, prm, energy,
+                record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts):
+    """Contacts of the owned particles with the walls in their masks, added in wall order."""
+    dt = prm[P_DT]
+    limit = prm[P_LIMIT] > 0.5
     nwall = 0
     nw = walls_p.shape[0]
-    for i in range(n):
+    e_el = 0.0
+    e_damp = 0.0
+    e_fric = 0.0
+    for i in range(nown):
         mask = near[i]
         if mask == 0:
             continue
@@ -367,22 +477,35 @@ def forces(x, v, w, radius, mass, gravity, walls_p, walls_n, walls_on, lo, inv_c
     energy[E_DAMP] += e_damp
     energy[E_FRIC] += e_fric
     if record:
-        energy[E_ELASTIC] = e_el
-    counts[0] = npair
-    counts[1] = nwall
-    for i in range(n):
-        for a in range(3):
-            if not (math.isfinite(F[i, a]) and math.isfinite(T[i, a])):
-                counts[2] = NOT_FINITE
-                counts[3] = i
-                return
-    counts[2] = OK
+        energy[E_ELASTIC] += e_el
+    counts[C_WALLS] = nwall
 
 
 @njit
-def kick(v, w, F, T, mass, inertia, h):
-    """Half (or whole) kick: v += F/m h, w += T/I h (spheres: no gyroscopic term)."""
-    for i in range(v.shape[0]):
+def force_step(x, v, w, radius, mass, gravity, nown, row_start, nb_j, nb_s, pf, pti, ptj,
+               inc_start, inc_k, inc_side, near, whist, walls_p, walls_n, F, T, prm, energy,
+               record, rec_a, rec_b, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts):
+    """All forces and torques of the owned particles (gravity, pairs, walls); the status in
+    ``counts[C_STATUS]`` (NOT_FINITE names the particle in ``counts[C_PARTICLE]``)."""
+    pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj, prm, energy,
+                record, rec_a, rec_b, rec_c, rec_f, counts)
+    gather(nown, mass, gravity, inc_start, inc_k, inc_side, pf, pti, ptj, F, T)
+    wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T, prm, energy,
+                record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts)
+    for i in range(nown):
+        for a in range(3):
+            if not (math.isfinite(F[i, a]) and math.isfinite(T[i, a])):
+                counts[C_STATUS] = NOT_FINITE
+                counts[C_PARTICLE] = i
+                return
+    counts[C_STATUS] = OK
+
+
+@_plain_njit(cache=True)
+def kick(v, w, F, T, mass, inertia, nown, h):
+    """Half (or whole) kick of the owned particles: v += F/m h, w += T/I h (spheres: no
+    gyroscopic term)."""
+    for i in range(nown):
         im = h / mass[i]
         ii = h / inertia[i]
         for a in range(3):
@@ -390,51 +513,61 @@ def kick(v, w, F, T, mass, inertia, h):
             w[i, a] += T[i, a] * ii
 
 
-@njit
-def kick_drift(x, v, w, F, T, mass, inertia, h, dt):
-    """A half kick then a drift, in one pass."""
-    for i in range(v.shape[0]):
+@_plain_njit(cache=True)
+def kick_drift(x, v, w, F, T, mass, inertia, nown, h, dt, x_ref, half2):
+    """A half kick then a drift of the owned particles, in one pass. Returns True when one has
+    moved more than half the skin (``half2`` is its square) since the last rebuild."""
+    far = False
+    for i in range(nown):
         im = h / mass[i]
         ii = h / inertia[i]
         for a in range(3):
             v[i, a] += F[i, a] * im
             w[i, a] += T[i, a] * ii
             x[i, a] += v[i, a] * dt
+        d0 = x[i, 0] - x_ref[i, 0]
+        d1 = x[i, 1] - x_ref[i, 1]
+        d2 = x[i, 2] - x_ref[i, 2]
+        if d0 * d0 + d1 * d1 + d2 * d2 > half2:
+            far = True
+    return far
 
 
 @njit
-def rest_measures(v, F, mass, gravity):
-    """rms translational speed and the largest |sum of contact forces + m g| / (m |g|)."""
-    n = v.shape[0]
+def rest_sums(v, F, mass, nown, gravity):
+    """(sum of |v|^2, largest |sum of forces| / (m |g|)) over the owned particles."""
     g = math.sqrt(gravity[0] ** 2 + gravity[1] ** 2 + gravity[2] ** 2)
     if g == 0.0:
         g = 1.0
     s = 0.0
     worst = 0.0
-    for i in range(n):
+    for i in range(nown):
         s += v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2
         f = math.sqrt(F[i, 0] ** 2 + F[i, 1] ** 2 + F[i, 2] ** 2) / (mass[i] * g)
         if f > worst:
             worst = f
-    return math.sqrt(s / max(n, 1)), worst
+    return s, worst
 
 
 @njit
-def advance(nsteps, x, v, w, radius, mass, inertia, gravity, walls_p, walls_n, walls_on, lo,
-            inv_cell, dims, start, order, cell_of, x_ref, nb_start, nb_j, nb_s, pi, pj, near,
-            whist, F, T, prm, energy, rec_i, rec_j, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c,
-            rec_w_f, counts, record_last):
-    """Velocity-Verlet steps. Returns the steps completed. Stops early on a status other than
-    OK in ``counts[2]``: the step that failed has drifted positions and no forces yet."""
+def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, row_start, nb_j, nb_s,
+                  pf, pti, ptj, inc_start, inc_k, inc_side, near, whist, walls_p, walls_n, F, T,
+                  x_ref, prm, energy, rec_a, rec_b, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c,
+                  rec_w_f, counts, record_last):
+    """Velocity-Verlet steps of a rank without neighbours (one rank), between rebuilds.
+    Returns the steps completed. Stops early with REBUILD (or a failure) in ``counts[2]``: that
+    step has drifted positions and no forces yet."""
     dt = prm[P_DT]
+    half2 = 0.25 * prm[P_SKIN] * prm[P_SKIN]
     for s in range(nsteps):
-        kick_drift(x, v, w, F, T, mass, inertia, 0.5 * dt, dt)
-        rec = record_last and s == nsteps - 1
-        forces(x, v, w, radius, mass, gravity, walls_p, walls_n, walls_on, lo, inv_cell, dims,
-               start, order, cell_of, x_ref, nb_start, nb_j, nb_s, pi, pj, near, whist, F, T,
-               prm, energy, rec, rec_i, rec_j, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f,
-               counts, False)
-        if counts[2] != OK:
+        if kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2):
+            counts[C_STATUS] = REBUILD
             return s
-        kick(v, w, F, T, mass, inertia, 0.5 * dt)
+        rec = record_last and s == nsteps - 1
+        force_step(x, v, w, radius, mass, gravity, nown, row_start, nb_j, nb_s, pf, pti, ptj,
+                   inc_start, inc_k, inc_side, near, whist, walls_p, walls_n, F, T, prm, energy,
+                   rec, rec_a, rec_b, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts)
+        if counts[C_STATUS] != OK:
+            return s
+        kick(v, w, F, T, mass, inertia, nown, 0.5 * dt)
     return nsteps

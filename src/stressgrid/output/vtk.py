@@ -43,7 +43,8 @@ def field_to_image(field):
 
     def cells(a):  # (nx, ny, nz, ...) -> VTK order (x fastest)
         a = np.asarray(a)
-        return a.reshape(a.shape[:3] + (-1,)).transpose(2, 1, 0, 3).reshape(ncell, -1).squeeze()
+        out = a.reshape(a.shape[:3] + (-1,)).transpose(2, 1, 0, 3).reshape(ncell, -1)
+        return out[:, 0] if out.shape[1] == 1 else out     # one cell keeps its 9 components
 
     img.cell_data[f"sigma_{field.formula}"] = cells(field.sigma.reshape(field.shape + (9,)))
     for k, name in enumerate(COMPONENTS):

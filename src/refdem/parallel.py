@@ -1,0 +1,315 @@
+"""Domain decomposition for refdem: link blocks, their owners, ghost and migration buffers.
+
+This layer moves numbers between ranks and decides who owns what; it holds no physics. The
+domain is split into ``px * py * pz`` blocks by interior cuts along each axis (the outermost
+blocks reach to infinity, so every particle has an owner). Block ``(bx, by, bz)`` belongs to rank
+``(bz * py + by) * px + bx``. Each block exchanges border layers (ghosts) with its up to 26
+neighbours through one MPI neighbourhood collective on contiguous float64 buffers; particles
+that cross a cut migrate to the new owner (with their contact history) at list rebuilds through
+``Alltoallv``. Nothing on the per-step path is pickled.
+
+With ``adaptive`` the cuts split the particles' current bounding box evenly (the paper's
+dynamically adaptive compute grids) and, every ``rebalance_every`` steps, are moved to equalise
+the particle count per block; otherwise they split the container evenly and stay put.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+
+class _SelfComm:
+    """The part of an MPI communicator refdem uses, for one process without an MPI library."""
+
+    def Get_rank(self):
+        return 0
+
+    def Get_size(self):
+        return 1
+
+    def Allreduce(self, send, recv, op=None):
+        if send is not _IN_PLACE:
+            np.copyto(recv, send)
+
+    def allreduce(self, value, op=None):
+        return value
+
+    def allgather(self, value):
+        return [value]
+
+    def bcast(self, value, root=0):
+        return value
+
+    def gather(self, value, root=0):
+        return [value]
+
+    def Barrier(self):
+        pass
+
+    def Abort(self, code=1):
+        raise SystemExit(code)
+
+
+_IN_PLACE = object()
+
+
+def world():
+    """``MPI.COMM_WORLD`` (a one-process stand-in when no MPI library can be loaded)."""
+    try:
+        from mpi4py import MPI
+    except ImportError:          # pragma: no cover - mpi4py without an MPI library
+        return _SelfComm()
+    return MPI.COMM_WORLD
+
+
+def _mpi():
+    from mpi4py import MPI
+    return MPI
+
+
+def auto_blocks(size, span):
+    """The factorisation ``px * py * pz = size`` with the least block surface for a domain of
+    extent ``span``."""
+    best = None
+    for px in range(1, size + 1):
+        if size % px:
+            continue
+        for py in range(1, size // px + 1):
+            if (size // px) % py:
+                continue
+            pz = size // (px * py)
+            a, b, c = span[0] / px, span[1] / py, span[2] / pz
+            key = (a * b + b * c + c * a, -pz, -py)
+            if best is None or key < best[0]:
+                best = (key, (px, py, pz))
+    return best[1]
+
+
+class DecompositionError(ValueError):
+    """The blocks cannot be made wide enough for the particles."""
+
+
+class Domain:
+    """The block layout of a run and the exchanges between its ranks.
+
+    Parameters
+    ----------
+    comm : MPI communicator (or the one-process stand-in)
+    blocks : (px, py, pz) or None for automatic
+    box_lo, box_hi : the container
+    halo : the widest reach of a pair (2 r_max + skin): ghost layers are this thick and
+        interior blocks at least this wide
+    adaptive : cuts follow the particles' bounding box
+    rebalance_every : with ``adaptive``, steps between count-balancing cut moves (0: never)
+    """
+
+    def __init__(self, comm, blocks, box_lo, box_hi, halo, adaptive=True, rebalance_every=0):
+        self.comm = comm
+        self.rank = comm.Get_rank()
+        self.size = comm.Get_size()
+        self.box_lo = np.asarray(box_lo, float)
+        self.box_hi = np.asarray(box_hi, float)
+        self.halo = float(halo)
+        self.adaptive = bool(adaptive)
+        self.rebalance_every = int(rebalance_every)
+        if blocks is None:
+            blocks = auto_blocks(self.size, self.box_hi - self.box_lo)
+        self.shape = tuple(int(b) for b in blocks)
+        if math.prod(self.shape) != self.size:
+            raise DecompositionError(f"[parallel] blocks = {list(self.shape)} makes "
+                                     f"{math.prod(self.shape)} blocks for {self.size} ranks")
+        px, py, pz = self.shape
+        self.index = (self.rank % px, (self.rank // px) % py, self.rank // (px * py))
+        self.cuts = [np.zeros(0)] * 3
+        self._even(self.box_lo, self.box_hi)
+        self.neighbors = []
+        for off in itertools.product((-1, 0, 1), repeat=3):
+            if off == (0, 0, 0):
+                continue
+            b = [self.index[a] + off[a] for a in range(3)]
+            if all(0 <= b[a] < self.shape[a] for a in range(3)):
+                self.neighbors.append(self.rank_of(*b))
+        self.graph = None
+        if self.size > 1:
+            self.graph = comm.Create_dist_graph_adjacent(self.neighbors, self.neighbors,
+                                                         reorder=False)
+        self.send_idx = np.zeros(0, np.int64)
+        self.send_counts = np.zeros(len(self.neighbors), np.int64)
+        self.recv_counts = np.zeros(len(self.neighbors), np.int64)
+        self.migrated = 0
+
+    # ------------------------------------------------------------------ layout
+    def rank_of(self, bx, by, bz):
+        px, py, _ = self.shape
+        return (bz * py + by) * px + bx
+
+    def _even(self, lo, hi):
+        cuts = []
+        for a in range(3):
+            p = self.shape[a]
+            cuts.append(lo[a] + (hi[a] - lo[a]) * np.arange(1, p) / p)
+        self._set_cuts(cuts)
+
+    def _set_cuts(self, cuts):
+        for a, c in enumerate(cuts):
+            if len(c) > 1 and np.min(np.diff(c)) < self.halo:
+                raise DecompositionError(
+                    f"[parallel] blocks: {self.shape[a]} blocks along {'xyz'[a]} make interior "
+                    f"blocks {np.min(np.diff(c)):.3g} m wide, less than one pair reach "
+                    f"{self.halo:.3g} m (use fewer blocks along {'xyz'[a]})")
+        self.cuts = [np.asarray(c, float) for c in cuts]
+
+    def block_bounds(self, rank):
+        """(lo, hi) of a rank's block; the outer faces are at infinity."""
+        px, py, _ = self.shape
+        b = (rank % px, (rank // px) % py, rank // (px * py))
+        lo = np.empty(3)
+        hi = np.empty(3)
+        for a in range(3):
+            c = self.cuts[a]
+            lo[a] = -np.inf if b[a] == 0 else c[b[a] - 1]
+            hi[a] = np.inf if b[a] == self.shape[a] - 1 else c[b[a]]
+        return lo, hi
+
+    def owner(self, x):
+        """The rank that owns each position."""
+        b = [np.searchsorted(self.cuts[a], x[:, a], side="right") for a in range(3)]
+        return self.rank_of(b[0], b[1], b[2]).astype(np.int64)
+
+    def bounding_box(self, x):
+        """The global (lo, hi) of the owned positions of every rank (exact: min and max)."""
+        lo = x.min(axis=0) if len(x) else np.full(3, np.inf)
+        hi = x.max(axis=0) if len(x) else np.full(3, -np.inf)
+        buf = np.concatenate([-lo, hi])
+        self.allreduce_max(buf)
+        return -buf[:3], buf[3:]
+
+    def update(self, x, rebalance=False):
+        """Move the cuts for the owned positions ``x`` (collective); with a fixed layout only
+        the first call sets them (to the container)."""
+        if not self.adaptive:
+            return
+        lo, hi = self.bounding_box(x)
+        if not rebalance:
+            self._even(lo, hi)
+            return
+        cuts = []
+        for a in range(3):
+            p = self.shape[a]
+            if p == 1:
+                cuts.append(np.zeros(0))
+                continue
+            nbin = max(64, 16 * p)
+            edges = np.linspace(lo[a], hi[a], nbin + 1)
+            hist = np.histogram(x[:, a], bins=edges)[0].astype(np.float64)
+            self.allreduce_sum(hist)
+            cum = np.concatenate([[0.0], np.cumsum(hist)])
+            target = cum[-1] * np.arange(1, p) / p
+            cuts.append(np.interp(target, cum, edges))
+        try:
+            self._set_cuts(cuts)
+        except DecompositionError:
+            self._even(lo, hi)       # the balanced blocks would be too thin: stay even
+
+    # ------------------------------------------------------------------ reductions
+    def allreduce_max(self, buf):
+        if self.size > 1:
+            self.comm.Allreduce(_mpi().IN_PLACE, buf, op=_mpi().MAX)
+
+    def allreduce_sum(self, buf):
+        if self.size > 1:
+            self.comm.Allreduce(_mpi().IN_PLACE, buf, op=_mpi().SUM)
+
+    def gather_rows(self, rows):
+        """Rank 0 gets every rank's rows (a float64 or int64 2-D array) stacked in rank order;
+        the others get None."""
+        rows = np.ascontiguousarray(rows)
+        if self.size == 1:
+            return rows
+        MPI = _mpi()
+        width = rows.shape[1]
+        counts = np.array(self.comm.allgather(rows.size), np.int64)
+        if self.rank == 0:
+            out = np.empty((int(counts.sum()) // max(width, 1), width), rows.dtype)
+            displs = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            self.comm.Gatherv(rows, [out, counts, displs, MPI._typedict[rows.dtype.char]],
+                              root=0)
+            return out
+        self.comm.Gatherv(rows, None, root=0)
+        return None
+
+    # ------------------------------------------------------------------ migration
+    def migrate(self, rows, slot_rows, slot_count):
+        """Send each owned particle's ``rows`` (float64, one row each; column 0 unused here)
+        and its ``slot_count`` history rows (``slot_rows``, in particle order) to the owner of
+        its position ``rows[:, 4:7]``. Returns the rows, history rows and counts this rank owns
+        now (in rank order of their senders)."""
+        dest = self.owner(rows[:, 4:7])
+        self.migrated = int(np.count_nonzero(dest != self.rank))
+        if self.size == 1:
+            return rows, slot_rows, slot_count
+        order = np.argsort(dest, kind="stable")
+        rows = rows[order]
+        counts = np.bincount(dest, minlength=self.size).astype(np.int64)
+        first = np.concatenate([[0], np.cumsum(slot_count)[:-1]]).astype(np.int64)
+        sc = slot_count[order]
+        take = np.repeat(first[order], sc) + (np.arange(int(sc.sum())) -
+                                               np.repeat(np.cumsum(sc) - sc, sc))
+        slot_rows = slot_rows[take]
+        slot_counts = np.bincount(dest, weights=slot_count, minlength=self.size).astype(np.int64)
+        new_rows = self._alltoallv(rows, counts)
+        new_sc = self._alltoallv(sc.astype(np.float64)[:, None], counts)[:, 0].astype(np.int64)
+        new_slots = self._alltoallv(slot_rows, slot_counts)
+        return new_rows, new_slots, new_sc
+
+    def _alltoallv(self, rows, counts):
+        MPI = _mpi()
+        width = rows.shape[1]
+        rows = np.ascontiguousarray(rows, dtype=np.float64)
+        scounts = counts * width
+        rcounts = np.empty_like(scounts)
+        self.comm.Alltoall(scounts, rcounts)
+        sdispl = np.concatenate([[0], np.cumsum(scounts)[:-1]]).astype(np.int64)
+        rdispl = np.concatenate([[0], np.cumsum(rcounts)[:-1]]).astype(np.int64)
+        out = np.empty((int(rcounts.sum()) // width, width))
+        self.comm.Alltoallv([rows, scounts, sdispl, MPI.DOUBLE],
+                            [out, rcounts, rdispl, MPI.DOUBLE])
+        return out
+
+    # ------------------------------------------------------------------ ghosts
+    def select_ghosts(self, x):
+        """For each neighbour, the owned particles within ``halo`` of its block; stored as the
+        send list of the per-step exchange. Returns the indices (neighbour order)."""
+        idx = []
+        counts = []
+        for nb in self.neighbors:
+            lo, hi = self.block_bounds(nb)
+            gap = np.maximum(np.maximum(lo - x, x - hi), 0.0)
+            near = np.flatnonzero(np.einsum("ij,ij->i", gap, gap) < self.halo * self.halo)
+            idx.append(near)
+            counts.append(len(near))
+        self.send_idx = np.concatenate(idx).astype(np.int64) if idx else np.zeros(0, np.int64)
+        self.send_counts = np.array(counts, np.int64)
+        self.recv_counts = np.zeros(len(self.neighbors), np.int64)
+        if self.graph is not None:
+            self.graph.Neighbor_alltoall(self.send_counts, self.recv_counts)
+        return self.send_idx
+
+    def exchange(self, rows):
+        """Send ``rows`` (one per entry of the send list, float64) to the neighbours; returns
+        the rows received (neighbour order), one per ghost."""
+        width = rows.shape[1]
+        out = np.empty((int(self.recv_counts.sum()), width))
+        if self.graph is None:
+            return out
+        MPI = _mpi()
+        sc = self.send_counts * width
+        rc = self.recv_counts * width
+        sd = np.concatenate([[0], np.cumsum(sc)[:-1]]).astype(np.int64)
+        rd = np.concatenate([[0], np.cumsum(rc)[:-1]]).astype(np.int64)
+        self.graph.Neighbor_alltoallv([np.ascontiguousarray(rows), sc, sd, MPI.DOUBLE],
+                                      [out, rc, rd, MPI.DOUBLE])
+        return out
