@@ -115,7 +115,7 @@ class Domain:
         self.halo = float(halo)
         self.adaptive = bool(adaptive)
         self.rebalance_every = int(rebalance_every)
-        if blocks is None:
+        if blocks is None or self.size == 1:      # one rank is one block, whatever the case says
             blocks = auto_blocks(self.size, self.box_hi - self.box_lo)
         self.shape = tuple(int(b) for b in blocks)
         if math.prod(self.shape) != self.size:
@@ -179,20 +179,23 @@ class Domain:
         b = [np.searchsorted(self.cuts[a], x[:, a], side="right") for a in range(3)]
         return self.rank_of(b[0], b[1], b[2]).astype(np.int64)
 
-    def bounding_box(self, x):
-        """The global (lo, hi) of the owned positions of every rank (exact: min and max)."""
-        lo = x.min(axis=0) if len(x) else np.full(3, np.inf)
-        hi = x.max(axis=0) if len(x) else np.full(3, -np.inf)
+    def bounding_box(self, x, radius=None):
+        """The global (lo, hi) of the owned particles of every rank (exact: min and max), of
+        their centres or, with ``radius``, of their extent (as stressgrid's grids span)."""
+        r = np.zeros((len(x), 1)) if radius is None else np.asarray(radius)[:, None]
+        lo = (x - r).min(axis=0) if len(x) else np.full(3, np.inf)
+        hi = (x + r).max(axis=0) if len(x) else np.full(3, -np.inf)
         buf = np.concatenate([-lo, hi])
         self.allreduce_max(buf)
         return -buf[:3], buf[3:]
 
-    def update(self, x, rebalance=False):
-        """Move the cuts for the owned positions ``x`` (collective); with a fixed layout only
-        the first call sets them (to the container)."""
+    def update(self, x, radius, rebalance=False):
+        """Move the cuts for the owned particles (collective): evenly over their extent, the
+        box a stressgrid grid of the particles spans, so a grid of the block layout's shape
+        has one block per cell; with a fixed layout the cuts stay on the container's."""
         if not self.adaptive:
             return
-        lo, hi = self.bounding_box(x)
+        lo, hi = self.bounding_box(x, radius)
         if not rebalance:
             self._even(lo, hi)
             return

@@ -95,7 +95,7 @@ class Simulation:
         self.rank, self.size = self.dom.rank, self.dom.size
         self.progress = progress and self.rank == 0
         if self.dom.adaptive:
-            self.dom._even(x.min(axis=0), x.max(axis=0))
+            self.dom._even((x - radius[:, None]).min(axis=0), (x + radius[:, None]).max(axis=0))
         if state.get("check", True):
             self._check_inside(x, radius)
         mine = self.dom.owner(x) == self.rank
@@ -283,7 +283,7 @@ class Simulation:
         d = self.dom
         if d.size > 1:
             if migrate:
-                d.update(self.x[:self.nown], rebalance)
+                d.update(self.x[:self.nown], self.radius[:self.nown], rebalance)
                 rows, slots, sc = d.migrate(self._owned_rows(), self._slot_rows(),
                                             self.hist_n[:self.nown].copy())
                 self.migrated += d.migrated
@@ -606,11 +606,7 @@ class Simulation:
         if self.case.grid.bounds == "container":
             return self.box_lo.copy(), self.box_hi.copy()
         n = self.nown
-        lo = (self.x[:n] - self.radius[:n, None]).min(axis=0) if n else np.full(3, np.inf)
-        hi = (self.x[:n] + self.radius[:n, None]).max(axis=0) if n else np.full(3, -np.inf)
-        buf = np.concatenate([-lo, hi])
-        self.dom.allreduce_max(buf)
-        return -buf[:3], buf[3:]
+        return self.dom.bounding_box(self.x[:n], self.radius[:n])
 
     def stress_field(self, formula=None) -> sg.StressField:
         """The [grid]'s stress now, every rank summing its own particles (its ghosts' and walls'
@@ -894,7 +890,7 @@ class Simulation:
         counts = np.zeros(self.size)
         counts[self.rank] = self.nown
         self.dom.allreduce_sum(counts)
-        lo, hi = self.dom.bounding_box(self.x[:self.nown])
+        lo, hi = self.dom.bounding_box(self.x[:self.nown], self.radius[:self.nown])
         if self.rank != 0:
             return None
         import pyvista as pv
