@@ -118,6 +118,8 @@ class Simulation:
         self.migrated = 0
         self.cross_pair_steps = 0
         self.rebuilds = 0
+        # seconds in the per-step path of several ranks: kernels, exchanges, rebuilds
+        self.timing = {"compute": 0.0, "comm": 0.0, "rebuild": 0.0}
         self._cap = 0
         self._rebuild(migrate=False)
         self._last_rows = None
@@ -461,6 +463,7 @@ class Simulation:
         dt = self.prm[K.P_DT]
         half2 = 0.25 * self.prm[K.P_SKIN] ** 2
         rb = self.dom.rebalance_every if self.dom.adaptive else 0
+        pending = (K.OK, -1)
         while left > 0:
             if self.size == 1:
                 done = K.advance_block(
@@ -484,18 +487,33 @@ class Simulation:
                     self._collective_status(int(self.counts[K.C_STATUS]),
                                             int(self.counts[K.C_PARTICLE]))
             else:
+                t0 = time.perf_counter()
                 far = K.kick_drift(self.x, self.v, self.w, self.F, self.T, self.mass,
                                    self.inertia, self.nown, 0.5 * dt, dt, self.x_ref, half2)
                 self.step += 1
                 left -= 1
-                flag = np.array([1 if far else 0], np.int64)
+                t1 = time.perf_counter()
+                # one reduction per step: the rebuild flag and the previous step's status
+                flag = np.array([1 if far else 0, pending[0]], np.int64)
                 self.dom.allreduce_max(flag)
+                if flag[1] != K.OK:
+                    self.step -= 1
+                    self._collective_status(*pending)
                 balance = rb > 0 and self.step % rb == 0
                 if flag[0] or balance:
                     self._rebuild(rebalance=balance)
+                    t2 = time.perf_counter()
+                    self.timing["rebuild"] += t2 - t1
                 else:
                     self._forward()
-                self._force(left == 0)
+                    t2 = time.perf_counter()
+                    self.timing["comm"] += t2 - t1
+                K.force_step(*self._force_args(left == 0))
+                self.cross_pair_steps += int(self.counts[K.C_CROSS])
+                pending = (int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
+                self.timing["compute"] += (t1 - t0) + (time.perf_counter() - t2)
+                if left == 0:
+                    self._collective_status(*pending)
             K.kick(self.v, self.w, self.F, self.T, self.mass, self.inertia, self.nown, 0.5 * dt)
         self.time = self.step * dt
 

@@ -1,0 +1,89 @@
+"""Benchmark: refdem on 1 and 2 MPI ranks (one numba thread each) on a packed bed of spheres.
+
+Run by hand:  .venv/bin/python bench/bench_mpi.py [--n 50000] [--steps 2000]
+
+The bed is bench_refdem's: spheres of 1.5 mm on a simple cubic lattice with a 1e-4 relative
+overlap (a settled bed's contacts), the paper's material, five walls, gravity, dt = 5e-7 s. Each
+rank count runs under the venv's mpiexec after a warm-up; rank 0 reports particle-steps per
+second, the time per step split into compute (kernels) and communication (ghost exchange and
+the per-step reductions, waiting included), rebuild time (migration, ghost selection, pair list),
+and the ghost fraction (ghosts / owned particles).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def worker(n, steps, out):
+    from mpi4py import MPI
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    import bench_refdem as B
+
+    import refdem
+
+    comm = MPI.COMM_WORLD
+    x, hi = B.packed(n)
+    sim = refdem.Simulation.from_state(
+        x, np.full(len(x), B.R), material=B.MATERIAL,
+        container=dict(lo=[0.0, 0.0, 0.0], hi=hi, walls=["x-", "x+", "y-", "y+", "z-"]),
+        run=dict(dt=5e-7, steps=1), progress=False, parallel={"blocks": [comm.size, 1, 1]})
+    sim.advance(200)                          # warm-up: compiled, contacts formed
+    for k in sim.timing:
+        sim.timing[k] = 0.0
+    comm.Barrier()
+    t = time.perf_counter()
+    sim.advance(steps)
+    comm.Barrier()
+    wall = time.perf_counter() - t
+    ghosts = comm.allreduce(len(sim.gid) - sim.nown)
+    timing = {k: comm.allreduce(v, op=MPI.MAX) for k, v in sim.timing.items()}
+    contacts = comm.allreduce(int(sim.counts[0]))
+    if comm.rank == 0:
+        Path(out).write_text(json.dumps({
+            "ranks": comm.size, "n": sim.n, "steps": steps, "wall": wall,
+            "particle_steps_per_s": sim.n * steps / wall, "ghost_fraction": ghosts / sim.n,
+            "contacts_per_particle": contacts / sim.n, "timing_max_over_ranks": timing}))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--n", type=int, default=50_000)
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--worker", help=argparse.SUPPRESS)
+    a = ap.parse_args()
+    if a.worker:
+        worker(a.n, a.steps, a.worker)
+        return
+    mpiexec = Path(sys.executable).with_name("mpiexec")
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    res = {}
+    for p in (1, 2):
+        out = Path(f"/tmp/bench_mpi_{p}.json")
+        subprocess.run([str(mpiexec), "-n", str(p), sys.executable, "-m", "mpi4py", __file__,
+                        "--n", str(a.n), "--steps", str(a.steps), "--worker", str(out)],
+                       check=True, env=env)
+        res[p] = json.loads(out.read_text())
+        r = res[p]
+        t = r["timing_max_over_ranks"]
+        per = 1e3 / r["steps"]
+        print(f"{p} rank(s): {r['n']} spheres, {r['contacts_per_particle']:.2f} contacts per "
+              f"particle, {r['steps']} steps in {r['wall']:.2f} s = "
+              f"{r['particle_steps_per_s']:.3g} particle-steps/s; per step (ms, slowest rank): "
+              f"compute {t['compute'] * per:.3f}, communication {t['comm'] * per:.3f}, "
+              f"rebuilds {t['rebuild'] * per:.3f}; ghosts {100 * r['ghost_fraction']:.2f} % of "
+              f"the particles", flush=True)
+    print(f"speed-up 2 ranks / 1 rank: {res[1]['wall'] / res[2]['wall']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
