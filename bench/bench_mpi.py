@@ -36,17 +36,24 @@ def worker(n, steps, out):
     sim = refdem.Simulation.from_state(
         x, np.full(len(x), B.R), material=B.MATERIAL,
         container=dict(lo=[0.0, 0.0, 0.0], hi=hi, walls=["x-", "x+", "y-", "y+", "z-"]),
-        run=dict(dt=5e-7, steps=1), progress=False, parallel={"blocks": [comm.size, 1, 1]})
-    sim.advance(200)                          # warm-up: compiled, contacts formed
-    for k in sim.timing:
-        sim.timing[k] = 0.0
-    comm.Barrier()
-    t = time.perf_counter()
-    sim.advance(steps)
-    comm.Barrier()
-    wall = time.perf_counter() - t
+        run=dict(dt=5e-7, steps=1), progress=False,
+        parallel={"blocks": [comm.size, 1, 1], "rebalance_every": 100})
+    sim.advance(200)                          # warm-up: compiled, contacts formed, and the
+    sim.dom.rebalance_every = 0               # cuts balanced by count once (at step 100)
+    best = None
+    for _ in range(3):                        # best of three (this VM's timing noise is ~15 %)
+        for k in sim.timing:
+            sim.timing[k] = 0.0
+        comm.Barrier()
+        t = time.perf_counter()
+        sim.advance(steps)
+        comm.Barrier()
+        wall = comm.allreduce(time.perf_counter() - t, op=MPI.MAX)
+        if best is None or wall < best[0]:
+            best = (wall, dict(sim.timing))
+    wall, timing = best
     ghosts = comm.allreduce(len(sim.gid) - sim.nown)
-    timing = {k: comm.allreduce(v, op=MPI.MAX) for k, v in sim.timing.items()}
+    timing = {k: comm.allreduce(v, op=MPI.MAX) for k, v in timing.items()}
     contacts = comm.allreduce(int(sim.counts[0]))
     if comm.rank == 0:
         Path(out).write_text(json.dumps({
@@ -59,6 +66,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=50_000)
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--repeat", type=int, default=1, help="alternate 1 and 2 ranks this often")
     ap.add_argument("--worker", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker:
@@ -66,6 +74,15 @@ def main():
         return
     mpiexec = Path(sys.executable).with_name("mpiexec")
     env = dict(os.environ, NUMBA_NUM_THREADS="1", OMP_NUM_THREADS="1")
+    ratios = []
+    for _ in range(a.repeat):
+        ratios.append(compare(a, mpiexec, env))
+    if a.repeat > 1:
+        print(f"speed-up over {a.repeat} alternations: median {np.median(ratios):.2f}, "
+              f"range {min(ratios):.2f} .. {max(ratios):.2f}")
+
+
+def compare(a, mpiexec, env):
     res = {}
     for p in (1, 2):
         out = Path(f"/tmp/bench_mpi_{p}.json")
@@ -82,7 +99,9 @@ def main():
               f"compute {t['compute'] * per:.3f}, communication {t['comm'] * per:.3f}, "
               f"rebuilds {t['rebuild'] * per:.3f}; ghosts {100 * r['ghost_fraction']:.2f} % of "
               f"the particles", flush=True)
-    print(f"speed-up 2 ranks / 1 rank: {res[1]['wall'] / res[2]['wall']:.2f}")
+    ratio = res[1]["wall"] / res[2]["wall"]
+    print(f"speed-up 2 ranks / 1 rank: {ratio:.2f}", flush=True)
+    return ratio
 
 
 if __name__ == "__main__":

@@ -139,6 +139,7 @@ class Domain:
         self.send_idx = np.zeros(0, np.int64)
         self.send_counts = np.zeros(len(self.neighbors), np.int64)
         self.recv_counts = np.zeros(len(self.neighbors), np.int64)
+        self._plans = {}
         self.migrated = 0
 
     # ------------------------------------------------------------------ layout
@@ -297,22 +298,28 @@ class Domain:
         self.send_idx = np.concatenate(idx).astype(np.int64) if idx else np.zeros(0, np.int64)
         self.send_counts = np.array(counts, np.int64)
         self.recv_counts = np.zeros(len(self.neighbors), np.int64)
+        self._plans = {}
         if self.graph is not None:
             self.graph.Neighbor_alltoall(self.send_counts, self.recv_counts)
         return self.send_idx
 
     def exchange(self, rows):
         """Send ``rows`` (one per entry of the send list, float64) to the neighbours; returns
-        the rows received (neighbour order), one per ghost."""
+        the rows received (neighbour order), one per ghost. The counts and buffers of a width
+        are kept until the next ghost selection."""
         width = rows.shape[1]
-        out = np.empty((int(self.recv_counts.sum()), width))
+        plan = self._plans.get(width)
+        if plan is None:
+            sc = self.send_counts * width
+            rc = self.recv_counts * width
+            sd = np.concatenate([[0], np.cumsum(sc)[:-1]]).astype(np.int64)
+            rd = np.concatenate([[0], np.cumsum(rc)[:-1]]).astype(np.int64)
+            out = np.empty((int(self.recv_counts.sum()), width))
+            plan = self._plans[width] = (sc, sd, rc, rd, out)
+        sc, sd, rc, rd, out = plan
         if self.graph is None:
             return out
         MPI = _mpi()
-        sc = self.send_counts * width
-        rc = self.recv_counts * width
-        sd = np.concatenate([[0], np.cumsum(sc)[:-1]]).astype(np.int64)
-        rd = np.concatenate([[0], np.cumsum(rc)[:-1]]).astype(np.int64)
         self.graph.Neighbor_alltoallv([np.ascontiguousarray(rows), sc, sd, MPI.DOUBLE],
                                       [out, rc, rd, MPI.DOUBLE])
         return out

@@ -121,6 +121,7 @@ class Simulation:
         # seconds in the per-step path of several ranks: kernels, exchanges, rebuilds
         self.timing = {"compute": 0.0, "comm": 0.0, "rebuild": 0.0}
         self._cap = 0
+        self._send_buf = np.empty((0, 9))
         self._rebuild(migrate=False)
         self._last_rows = None
         if state.get("F") is None:
@@ -331,11 +332,10 @@ class Simulation:
         if d.graph is None:
             return
         idx = d.send_idx
-        got = d.exchange(np.concatenate([self.x[idx], self.v[idx], self.w[idx]], axis=1))
-        n = self.nown
-        self.x[n:] = got[:, 0:3]
-        self.v[n:] = got[:, 3:6]
-        self.w[n:] = got[:, 6:9]
+        if self._send_buf.shape[0] != len(idx):
+            self._send_buf = np.empty((len(idx), 9))
+        K.pack_state(idx, self.x, self.v, self.w, self._send_buf)
+        K.unpack_state(d.exchange(self._send_buf), self.x, self.v, self.w, self.nown)
 
     def _build_list(self):
         nloc = len(self.gid)

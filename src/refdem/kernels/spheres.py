@@ -571,3 +571,25 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, row_sta
             return s
         kick(v, w, F, T, mass, inertia, nown, 0.5 * dt)
     return nsteps
+
+
+@njit
+def pack_state(idx, x, v, w, out):
+    """Rows (x, v, w) of the particles ``idx`` into ``out`` (the per-step ghost message)."""
+    for r in range(idx.shape[0]):
+        i = idx[r]
+        for a in range(3):
+            out[r, a] = x[i, a]
+            out[r, 3 + a] = v[i, a]
+            out[r, 6 + a] = w[i, a]
+
+
+@njit
+def unpack_state(rows, x, v, w, first):
+    """Received rows (x, v, w) into the ghosts from local index ``first`` on."""
+    for r in range(rows.shape[0]):
+        i = first + r
+        for a in range(3):
+            x[i, a] = rows[r, a]
+            v[i, a] = rows[r, 3 + a]
+            w[i, a] = rows[r, 6 + a]
