@@ -370,15 +370,15 @@ class Simulation:
         self.row_start = np.zeros(nloc + 1, np.int64)
         self.nb_j = self._nb_j[:m]
         self.nb_s = self._nb_s[:m]
-        K.pair_rows(self.pa, self.pb, m, nloc, self.row_start, self.nb_j)
+        K.pair_rows(self.pa, self.pb, m, nloc, self.row_start, self.nb_j, self.gid)
+        self.proc = np.argsort(self.gid, kind="stable")
         K.slots_to_list(nown, self.gid, self.row_start, self.nb_j, self.nb_s, self.hist_n,
                         self.hist_gid, self.hist_s)
-        self.pf, self.pti, self.ptj = self._pf[:m], self._pti[:m], self._ptj[:m]
-        self.inc_start = np.zeros(nown + 1, np.int64)
-        self.inc_k = self._inc_k[:2 * m]
-        self.inc_side = self._inc_side[:2 * m]
-        K.incidence(nown, self.gid, self.row_start, self.nb_j, self.inc_start, self.inc_k,
-                    self.inc_side)
+        if len(self.F) != nloc:                 # ghosts accumulate too (then ignored)
+            F, T = np.zeros((nloc, 3)), np.zeros((nloc, 3))
+            n = min(nown, len(self.F))
+            F[:n], T[:n] = self.F[:n], self.T[:n]
+            self.F, self.T = F, T
         self.near = np.zeros(nown, np.int64)
         K.wall_masks(self.x, self.radius, nown, skin, self.walls_p, self.walls_n, self.walls_on,
                      self.near)
@@ -392,11 +392,6 @@ class Simulation:
         self.pb = np.zeros(cap, np.int64)
         self._nb_j = np.zeros(cap, np.int64)
         self._nb_s = np.zeros((cap, 3))
-        self._pf = np.zeros((cap, 3))
-        self._pti = np.zeros((cap, 3))
-        self._ptj = np.zeros((cap, 3))
-        self._inc_k = np.zeros(2 * cap, np.int64)
-        self._inc_side = np.zeros(2 * cap, np.int64)
         self.rec_a = np.zeros(cap, np.int64)
         self.rec_b = np.zeros(cap, np.int64)
         self.rec_c = np.zeros((cap, 3))
@@ -422,9 +417,9 @@ class Simulation:
     # ------------------------------------------------------------------ stepping
     def _force_args(self, record):
         return (self.x, self.v, self.w, self.radius, self.mass, self.gravity, self.nown,
-                self.row_start, self.nb_j, self.nb_s, self.pf, self.pti, self.ptj,
-                self.inc_start, self.inc_k, self.inc_side, self.near, self.whist, self.walls_p,
-                self.walls_n, self.F, self.T, self.prm, self.energy, record, self.rec_a,
+                self.proc, self.row_start, self.nb_j, self.nb_s, self.near, self.whist,
+                self.walls_p, self.walls_n, self.F, self.T, self.prm, self.energy, record,
+                self.rec_a,
                 self.rec_b, self.rec_c, self.rec_f, self.rec_w_i, self.rec_w_k, self.rec_w_c,
                 self.rec_w_f, self.counts)
 
@@ -468,9 +463,9 @@ class Simulation:
             if self.size == 1:
                 done = K.advance_block(
                     left, self.x, self.v, self.w, self.radius, self.mass, self.inertia,
-                    self.gravity, self.nown, self.row_start, self.nb_j, self.nb_s, self.pf,
-                    self.pti, self.ptj, self.inc_start, self.inc_k, self.inc_side, self.near,
-                    self.whist, self.walls_p, self.walls_n, self.F, self.T, self.x_ref, self.prm,
+                    self.gravity, self.nown, self.proc, self.row_start, self.nb_j, self.nb_s,
+                    self.near, self.whist, self.walls_p, self.walls_n, self.F, self.T,
+                    self.x_ref, self.prm,
                     self.energy, self.rec_a, self.rec_b, self.rec_c, self.rec_f, self.rec_w_i,
                     self.rec_w_k, self.rec_w_c, self.rec_w_f, self.counts, True)
                 self.step += done

@@ -132,8 +132,9 @@ def build_pairs(x, radius, gid, nown, nloc, skin, lo, inv_cell, dims, start, ord
 
 
 @njit
-def pair_rows(pa, pb, m, nloc, row_start, nb_j):
-    """CSR rows of the first particle of each pair (a counting sort)."""
+def pair_rows(pa, pb, m, nloc, row_start, nb_j, gid):
+    """CSR rows of the first particle of each pair (a counting sort), each row sorted by the
+    partner's gid."""
     for i in range(nloc + 1):
         row_start[i] = 0
     for k in range(m):
@@ -145,6 +146,15 @@ def pair_rows(pa, pb, m, nloc, row_start, nb_j):
         a = pa[k]
         nb_j[fill[a]] = pb[k]
         fill[a] += 1
+    for a in range(nloc):
+        for q in range(row_start[a] + 1, row_start[a + 1]):
+            j = nb_j[q]
+            g = gid[j]
+            r = q - 1
+            while r >= row_start[a] and gid[nb_j[r]] > g:
+                nb_j[r + 1] = nb_j[r]
+                r -= 1
+            nb_j[r + 1] = j
 
 
 @njit
@@ -197,56 +207,6 @@ def slots_to_list(nown, gid, row_start, nb_j, nb_s, hist_n, hist_gid, hist_s):
 
 
 @njit
-def incidence(nown, gid, row_start, nb_j, inc_start, inc_k, inc_side):
-    """For every owned particle, its pairs (``inc_k``) and its side in each (0: first, 1:
-    second), sorted by the partner's gid: the order ``gather`` sums them in."""
-    nloc = row_start.shape[0] - 1
-    for i in range(nown + 1):
-        inc_start[i] = 0
-    for a in range(nloc):
-        for k in range(row_start[a], row_start[a + 1]):
-            if a < nown:
-                inc_start[a + 1] += 1
-            b = nb_j[k]
-            if b < nown:
-                inc_start[b + 1] += 1
-    for i in range(nown):
-        inc_start[i + 1] += inc_start[i]
-    fill = inc_start[:nown].copy()
-    key = np.empty(inc_k.shape[0], np.int64)
-    for a in range(nloc):
-        for k in range(row_start[a], row_start[a + 1]):
-            b = nb_j[k]
-            if a < nown:
-                q = fill[a]
-                inc_k[q] = k
-                inc_side[q] = 0
-                key[q] = gid[b]
-                fill[a] = q + 1
-            if b < nown:
-                q = fill[b]
-                inc_k[q] = k
-                inc_side[q] = 1
-                key[q] = gid[a]
-                fill[b] = q + 1
-    # insertion sort of each (short) row by partner gid
-    for i in range(nown):
-        for q in range(inc_start[i] + 1, inc_start[i + 1]):
-            kk = key[q]
-            k0 = inc_k[q]
-            s0 = inc_side[q]
-            r = q - 1
-            while r >= inc_start[i] and key[r] > kk:
-                key[r + 1] = key[r]
-                inc_k[r + 1] = inc_k[r]
-                inc_side[r + 1] = inc_side[r]
-                r -= 1
-            key[r + 1] = kk
-            inc_k[r + 1] = k0
-            inc_side[r + 1] = s0
-
-
-@njit
 def wall_masks(x, radius, nown, skin, walls_p, walls_n, walls_on, near):
     """For each owned particle, the walls it can reach before the next rebuild (a bit mask)."""
     for i in range(nown):
@@ -262,12 +222,18 @@ def wall_masks(x, radius, nown, skin, walls_p, walls_n, walls_on, near):
 
 
 @njit
-def pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj, prm, energy,
-                record, rec_a, rec_b, rec_c, rec_f, counts):
-    """Every listed pair's force on its first particle (``pf``) and the torques on its first
-    and second particle (``pti``, ``ptj``); springs updated. Energies are counted by the rank
-    that owns the pair's first particle. With ``record`` every touching pair's local indices,
-    contact point and force on the first particle are written to the ``rec_*`` arrays."""
+def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
+                energy, record, rec_a, rec_b, rec_c, rec_f, counts):
+    """Weights, then every listed pair's force and torques added to both particles, springs
+    updated.
+
+    ``proc`` lists the local particles in gid order and each row is sorted by partner gid, so
+    every particle gets its weight, then its pairs in its partners' gid order: the partners of
+    lower gid as their rows are processed, then its own row. That order is the same whatever the
+    local layout or the rank count. Energies are counted by the rank that owns the pair's first
+    particle. With ``record`` every touching pair's local indices, contact point and force on the
+    first particle are written to the ``rec_*`` arrays.
+    """
     nloc = row_start.shape[0] - 1
     dt = prm[P_DT]
     limit = prm[P_LIMIT] > 0.5
@@ -277,12 +243,20 @@ def pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj
     mu = prm[P_MU]
     xi = prm[P_XI]
     xit = prm[P_XIT]
+    for i in range(nloc):
+        F[i, 0] = mass[i] * gravity[0]
+        F[i, 1] = mass[i] * gravity[1]
+        F[i, 2] = mass[i] * gravity[2]
+        T[i, 0] = 0.0
+        T[i, 1] = 0.0
+        T[i, 2] = 0.0
     npair = 0
     ncross = 0
     e_el = 0.0
     e_damp = 0.0
     e_fric = 0.0
-    for i in range(nloc):
+    for p in range(nloc):
+        i = proc[p]
         k0 = row_start[i]
         k1 = row_start[i + 1]
         if k0 == k1:
@@ -298,6 +272,13 @@ def pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj
         wi0 = w[i, 0]
         wi1 = w[i, 1]
         wi2 = w[i, 2]
+        # i's force and torque so far (weight and lower-gid partners), continued in order
+        fi0 = F[i, 0]
+        fi1 = F[i, 1]
+        fi2 = F[i, 2]
+        ti0 = T[i, 0]
+        ti1 = T[i, 1]
+        ti2 = T[i, 2]
         mine = i < nown
         for k in range(k0, k1):
             j = nb_j[k]
@@ -311,10 +292,6 @@ def pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj
                 nb_s[k, 0] = 0.0
                 nb_s[k, 1] = 0.0
                 nb_s[k, 2] = 0.0
-                for a in range(3):
-                    pf[k, a] = 0.0
-                    pti[k, a] = 0.0
-                    ptj[k, a] = 0.0
                 continue
             dist = math.sqrt(dist2)
             inv = 1.0 / dist
@@ -345,19 +322,22 @@ def pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj
                 e_el += ee
             if mine != (j < nown):
                 ncross += 1
-            pf[k, 0] = f0
-            pf[k, 1] = f1
-            pf[k, 2] = f2
+            fi0 += f0
+            fi1 += f1
+            fi2 += f2
+            F[j, 0] -= f0
+            F[j, 1] -= f1
+            F[j, 2] -= f2
             # torques: (c - x_i) x f  and  (c - x_j) x (-f)
             c0 = n1 * f2 - n2 * f1
             c1 = n2 * f0 - n0 * f2
             c2 = n0 * f1 - n1 * f0
-            pti[k, 0] = li * c0
-            pti[k, 1] = li * c1
-            pti[k, 2] = li * c2
-            ptj[k, 0] = lj * c0
-            ptj[k, 1] = lj * c1
-            ptj[k, 2] = lj * c2
+            ti0 += li * c0
+            ti1 += li * c1
+            ti2 += li * c2
+            T[j, 0] += lj * c0
+            T[j, 1] += lj * c1
+            T[j, 2] += lj * c2
             if record:
                 rec_a[npair] = i
                 rec_b[npair] = j
@@ -368,47 +348,18 @@ def pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj
                 rec_f[npair, 1] = f1
                 rec_f[npair, 2] = f2
             npair += 1
+        F[i, 0] = fi0
+        F[i, 1] = fi1
+        F[i, 2] = fi2
+        T[i, 0] = ti0
+        T[i, 1] = ti1
+        T[i, 2] = ti2
     energy[E_DAMP] += e_damp
     energy[E_FRIC] += e_fric
     if record:
         energy[E_ELASTIC] = e_el
     counts[C_PAIRS] = npair
     counts[C_CROSS] = ncross
-
-
-@_plain_njit(cache=True)
-def gather(nown, mass, gravity, inc_start, inc_k, inc_side, pf, pti, ptj, F, T):
-    """Each owned particle's weight plus its pair forces and torques, summed in its partners'
-    gid order (no fast-math: the order is the canonical one)."""
-    for p in range(nown):
-        f0 = mass[p] * gravity[0]
-        f1 = mass[p] * gravity[1]
-        f2 = mass[p] * gravity[2]
-        t0 = 0.0
-        t1 = 0.0
-        t2 = 0.0
-        for q in range(inc_start[p], inc_start[p + 1]):
-            k = inc_k[q]
-            if inc_side[q] == 0:
-                f0 += pf[k, 0]
-                f1 += pf[k, 1]
-                f2 += pf[k, 2]
-                t0 += pti[k, 0]
-                t1 += pti[k, 1]
-                t2 += pti[k, 2]
-            else:
-                f0 -= pf[k, 0]
-                f1 -= pf[k, 1]
-                f2 -= pf[k, 2]
-                t0 += ptj[k, 0]
-                t1 += ptj[k, 1]
-                t2 += ptj[k, 2]
-        F[p, 0] = f0
-        F[p, 1] = f1
-        F[p, 2] = f2
-        T[p, 0] = t0
-        T[p, 1] = t1
-        T[p, 2] = t2
 
 
 @njit
@@ -482,14 +433,13 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T
 
 
 @njit
-def force_step(x, v, w, radius, mass, gravity, nown, row_start, nb_j, nb_s, pf, pti, ptj,
-               inc_start, inc_k, inc_side, near, whist, walls_p, walls_n, F, T, prm, energy,
-               record, rec_a, rec_b, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts):
+def force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
+               walls_p, walls_n, F, T, prm, energy, record, rec_a, rec_b, rec_c, rec_f, rec_w_i,
+               rec_w_k, rec_w_c, rec_w_f, counts):
     """All forces and torques of the owned particles (gravity, pairs, walls); the status in
     ``counts[C_STATUS]`` (NOT_FINITE names the particle in ``counts[C_PARTICLE]``)."""
-    pair_forces(x, v, w, radius, mass, nown, row_start, nb_j, nb_s, pf, pti, ptj, prm, energy,
-                record, rec_a, rec_b, rec_c, rec_f, counts)
-    gather(nown, mass, gravity, inc_start, inc_k, inc_side, pf, pti, ptj, F, T)
+    pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
+                energy, record, rec_a, rec_b, rec_c, rec_f, counts)
     wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T, prm, energy,
                 record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts)
     for i in range(nown):
@@ -550,10 +500,9 @@ def rest_sums(v, F, mass, nown, gravity):
 
 
 @njit
-def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, row_start, nb_j, nb_s,
-                  pf, pti, ptj, inc_start, inc_k, inc_side, near, whist, walls_p, walls_n, F, T,
-                  x_ref, prm, energy, rec_a, rec_b, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c,
-                  rec_w_f, counts, record_last):
+def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
+                  nb_s, near, whist, walls_p, walls_n, F, T, x_ref, prm, energy, rec_a, rec_b,
+                  rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts, record_last):
     """Velocity-Verlet steps of a rank without neighbours (one rank), between rebuilds.
     Returns the steps completed. Stops early with REBUILD (or a failure) in ``counts[2]``: that
     step has drifted positions and no forces yet."""
@@ -564,9 +513,9 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, row_sta
             counts[C_STATUS] = REBUILD
             return s
         rec = record_last and s == nsteps - 1
-        force_step(x, v, w, radius, mass, gravity, nown, row_start, nb_j, nb_s, pf, pti, ptj,
-                   inc_start, inc_k, inc_side, near, whist, walls_p, walls_n, F, T, prm, energy,
-                   rec, rec_a, rec_b, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts)
+        force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
+                   walls_p, walls_n, F, T, prm, energy, rec, rec_a, rec_b, rec_c, rec_f, rec_w_i,
+                   rec_w_k, rec_w_c, rec_w_f, counts)
         if counts[C_STATUS] != OK:
             return s
         kick(v, w, F, T, mass, inertia, nown, 0.5 * dt)
