@@ -1,0 +1,178 @@
+"""Geometry of three-axis ellipsoids for contact detection (scalar compiled functions).
+
+An ellipsoid has semi-axes ``a >= b >= c`` along its body axes and an orientation ``q`` (unit
+quaternion, scalar first, body to global). Its shape matrix is ``M = R diag(a², b², c²) Rᵀ``,
+kept as the six entries ``(m00, m01, m02, m11, m12, m22)``. ``x`` is on the surface when
+``(x - x0)ᵀ M⁻¹ (x - x0) = 1``.
+
+Contact of two ellipsoids (Perram & Wertheim 1985). ``F(λ) = λ(1-λ) rᵀ G(λ)⁻¹ r`` with
+``G = (1-λ) M_A + λ M_B`` and ``r = x_B - x_A``. It is concave on ``[0, 1]``, and its maximum is
+below 1 exactly when the two overlap. It is maximised by Newton's method on ``F'(λ) = 0``, kept
+inside a bisection bracket. At the maximum, ``k = G⁻¹ r`` is the common normal of the two
+ellipsoids scaled until they just touch: ``n = k / |k|``, from A to B.
+
+The overlap is measured along that normal from the support distances. ``h(n) = sqrt(nᵀ M n)``
+is the distance from an ellipsoid's centre to its tangent plane of normal ``n``, so
+``d = h_A(n) + h_B(n) - r·n``. The surfaces' points farthest along ``±n`` are
+``p_A = x_A + M_A n / h_A`` and ``p_B = x_B - M_B n / h_B``, and the contact point is their
+midpoint. For spheres all of this reduces to ``d = r_A + r_B - |r|`` and the usual contact
+point.
+
+Hertz radius: at the point with outward normal ``n`` the Gaussian curvature of the ellipsoid is
+``K = h(n)⁴ / (a b c)²``. Each body's radius is ``R = K^(-1/2) = a b c / h(n)²`` (``r`` for a
+sphere), and the pair's is ``R* = R_A R_B / (R_A + R_B)``; a flat wall has an infinite radius.
+"""
+
+import math
+
+from .._numba import njit
+
+PW_TOL = 1e-12          # convergence of lambda
+PW_MAXIT = 50
+
+
+@njit
+def rotation(q0, q1, q2, q3):
+    """The rotation matrix (body to global) of a unit quaternion, row by row."""
+    return (1.0 - 2.0 * (q2 * q2 + q3 * q3), 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
+            2.0 * (q1 * q2 + q0 * q3), 1.0 - 2.0 * (q1 * q1 + q3 * q3), 2.0 * (q2 * q3 - q0 * q1),
+            2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2))
+
+
+@njit
+def shape_matrix(q0, q1, q2, q3, a, b, c):
+    """``M = R diag(a², b², c²) Rᵀ`` as (m00, m01, m02, m11, m12, m22)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation(q0, q1, q2, q3)
+    s0 = a * a
+    s1 = b * b
+    s2 = c * c
+    m00 = r00 * r00 * s0 + r01 * r01 * s1 + r02 * r02 * s2
+    m01 = r00 * r10 * s0 + r01 * r11 * s1 + r02 * r12 * s2
+    m02 = r00 * r20 * s0 + r01 * r21 * s1 + r02 * r22 * s2
+    m11 = r10 * r10 * s0 + r11 * r11 * s1 + r12 * r12 * s2
+    m12 = r10 * r20 * s0 + r11 * r21 * s1 + r12 * r22 * s2
+    m22 = r20 * r20 * s0 + r21 * r21 * s1 + r22 * r22 * s2
+    return m00, m01, m02, m11, m12, m22
+
+
+@njit
+def sym_solve(g00, g01, g02, g11, g12, g22, r0, r1, r2):
+    """Solve ``G k = r`` for a symmetric positive definite 3x3 ``G`` (cofactors)."""
+    c00 = g11 * g22 - g12 * g12
+    c01 = g02 * g12 - g01 * g22
+    c02 = g01 * g12 - g02 * g11
+    c11 = g00 * g22 - g02 * g02
+    c12 = g01 * g02 - g00 * g12
+    c22 = g00 * g11 - g01 * g01
+    det = g00 * c00 + g01 * c01 + g02 * c02
+    inv = 1.0 / det
+    return ((c00 * r0 + c01 * r1 + c02 * r2) * inv,
+            (c01 * r0 + c11 * r1 + c12 * r2) * inv,
+            (c02 * r0 + c12 * r1 + c22 * r2) * inv)
+
+
+@njit
+def sym_apply(m00, m01, m02, m11, m12, m22, v0, v1, v2):
+    return (m00 * v0 + m01 * v1 + m02 * v2,
+            m01 * v0 + m11 * v1 + m12 * v2,
+            m02 * v0 + m12 * v1 + m22 * v2)
+
+
+@njit
+def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, r0, r1, r2):
+    """Maximise the Perram–Wertheim function. Returns ``(F_max, k0, k1, k2, iterations)``:
+    overlap when ``F_max < 1``; ``k`` is along the contact normal from A to B."""
+    d00 = b00 - a00
+    d01 = b01 - a01
+    d02 = b02 - a02
+    d11 = b11 - a11
+    d12 = b12 - a12
+    d22 = b22 - a22
+    lo = 0.0
+    hi = 1.0
+    lam = 0.5
+    it = 0
+    k0 = k1 = k2 = 0.0
+    for it in range(1, PW_MAXIT + 1):
+        u = 1.0 - lam
+        k0, k1, k2 = sym_solve(u * a00 + lam * b00, u * a01 + lam * b01, u * a02 + lam * b02,
+                               u * a11 + lam * b11, u * a12 + lam * b12, u * a22 + lam * b22,
+                               r0, r1, r2)
+        rk = r0 * k0 + r1 * k1 + r2 * k2
+        e0, e1, e2 = sym_apply(d00, d01, d02, d11, d12, d22, k0, k1, k2)
+        kdk = k0 * e0 + k1 * e1 + k2 * e2
+        f1 = (1.0 - 2.0 * lam) * rk - lam * u * kdk
+        if f1 > 0.0:
+            lo = lam
+        else:
+            hi = lam
+        p0, p1, p2 = sym_solve(u * a00 + lam * b00, u * a01 + lam * b01, u * a02 + lam * b02,
+                               u * a11 + lam * b11, u * a12 + lam * b12, u * a22 + lam * b22,
+                               e0, e1, e2)
+        # k' = -G^-1 D k, so D k . k' = -(e . p)
+        f2 = -2.0 * rk - 2.0 * (1.0 - 2.0 * lam) * kdk + 2.0 * lam * u * (e0 * p0 + e1 * p1 +
+                                                                              e2 * p2)
+        if f2 < 0.0:
+            step = f1 / f2
+            if abs(step) < PW_TOL:
+                lam -= step
+                break
+            new = lam - step
+        else:
+            new = 0.5 * (lo + hi)
+        if not (lo < new < hi):
+            new = 0.5 * (lo + hi)
+        lam = new
+    u = 1.0 - lam
+    k0, k1, k2 = sym_solve(u * a00 + lam * b00, u * a01 + lam * b01, u * a02 + lam * b02,
+                           u * a11 + lam * b11, u * a12 + lam * b12, u * a22 + lam * b22,
+                           r0, r1, r2)
+    fmax = lam * u * (r0 * k0 + r1 * k1 + r2 * k2)
+    return fmax, k0, k1, k2, it
+
+
+@njit
+def pair_geometry(xa0, xa1, xa2, a00, a01, a02, a11, a12, a22, vol_a,
+                  xb0, xb1, xb2, b00, b01, b02, b11, b12, b22, vol_b):
+    """Contact of two ellipsoids. ``vol_*`` is each one's ``a b c``.
+
+    Returns ``(d, n0, n1, n2, c0, c1, c2, rstar, iterations)``: the overlap (``<= 0``: apart),
+    the unit normal from A to B, the contact point and the Hertz radius."""
+    r0 = xb0 - xa0
+    r1 = xb1 - xa1
+    r2 = xb2 - xa2
+    fmax, k0, k1, k2, it = perram_wertheim(a00, a01, a02, a11, a12, a22,
+                                           b00, b01, b02, b11, b12, b22, r0, r1, r2)
+    if fmax >= 1.0:
+        return -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, it
+    kn = 1.0 / math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
+    n0 = k0 * kn
+    n1 = k1 * kn
+    n2 = k2 * kn
+    ma0, ma1, ma2 = sym_apply(a00, a01, a02, a11, a12, a22, n0, n1, n2)
+    mb0, mb1, mb2 = sym_apply(b00, b01, b02, b11, b12, b22, n0, n1, n2)
+    ha = math.sqrt(n0 * ma0 + n1 * ma1 + n2 * ma2)
+    hb = math.sqrt(n0 * mb0 + n1 * mb1 + n2 * mb2)
+    d = ha + hb - (r0 * n0 + r1 * n1 + r2 * n2)
+    c0 = 0.5 * (xa0 + ma0 / ha + xb0 - mb0 / hb)
+    c1 = 0.5 * (xa1 + ma1 / ha + xb1 - mb1 / hb)
+    c2 = 0.5 * (xa2 + ma2 / ha + xb2 - mb2 / hb)
+    ra = vol_a / (ha * ha)
+    rb = vol_b / (hb * hb)
+    return d, n0, n1, n2, c0, c1, c2, ra * rb / (ra + rb), it
+
+
+@njit
+def wall_geometry(x0, x1, x2, m00, m01, m02, m11, m12, m22, vol, p0, p1, p2, w0, w1, w2):
+    """Contact of an ellipsoid with the plane through ``p`` of inward unit normal ``w`` (closed
+    form). Returns ``(d, c0, c1, c2, R)``: the overlap, the contact point (midway through the
+    overlap, on the deepest point's normal) and the ellipsoid's Hertz radius there."""
+    e0, e1, e2 = sym_apply(m00, m01, m02, m11, m12, m22, w0, w1, w2)
+    h = math.sqrt(w0 * e0 + w1 * e1 + w2 * e2)
+    dist = (x0 - p0) * w0 + (x1 - p1) * w1 + (x2 - p2) * w2
+    d = h - dist
+    # the deepest point x - M w / h, moved half the overlap back along w
+    c0 = x0 - e0 / h + 0.5 * d * w0
+    c1 = x1 - e1 / h + 0.5 * d * w1
+    c2 = x2 - e2 / h + 0.5 * d * w2
+    return d, c0, c1, c2, vol / (h * h)
