@@ -26,6 +26,8 @@ class MaterialConfig:
     damping_ratio: float = 0.0
     tangential_damping_ratio: float | None = None
     limit_force: bool = False
+    fixed_hertz_radius: float | None = None   # test option: R* of every ellipsoid contact
+    rolling_damping: float = 0.0              # ellipsoids: damping ratio of relative rotation
 
 
 @dataclass(frozen=True)
@@ -38,6 +40,8 @@ class ParticlesConfig:
     placement: str = "lattice"
     lift: float = 0.0
     initial_speed: float = 0.0  # m/s, each particle in a random direction (from the seed)
+    shape: str = "sphere"       # or "ellipsoid": radius is then the largest semi-axis a
+    aspect: tuple = (1.0, 1.0)  # (b/a, c/a) of ellipsoids
 
 
 @dataclass(frozen=True)
@@ -188,6 +192,16 @@ def _radius(src, value):
                    f"[{{size = R, fraction = F}}, ...]")
 
 
+def _aspect(src, value):
+    if not (isinstance(value, list) and len(value) == 2 and
+            all(isinstance(v, (int, float)) for v in value)):
+        _err(src, "particles.aspect", f"= {value!r}: expected [b/a, c/a]")
+    ba, ca = float(value[0]), float(value[1])
+    if not 0 < ca <= ba <= 1:
+        _err(src, "particles.aspect", f"= {value!r}: expected 0 < c/a <= b/a <= 1")
+    return (ba, ca)
+
+
 def from_dict(data: dict, source="<dict>") -> Case:
     src = source
     top = _Section(src, "", data)
@@ -206,7 +220,9 @@ def from_dict(data: dict, source="<dict>") -> Case:
         damping_ratio=m.take("damping_ratio", float, 0.0, check=nonneg, what=">= 0"),
         tangential_damping_ratio=m.take("tangential_damping_ratio", float, None, check=nonneg,
                                         what=">= 0"),
-        limit_force=m.take("limit_force", bool, False))
+        limit_force=m.take("limit_force", bool, False),
+        fixed_hertz_radius=m.take("fixed_hertz_radius", float, None, check=pos, what="> 0 (m)"),
+        rolling_damping=m.take("rolling_damping", float, 0.0, check=nonneg, what=">= 0"))
     m.done()
 
     p = _Section(src, "particles", top.data.pop("particles", None) or _err(src, "particles",
@@ -227,7 +243,10 @@ def from_dict(data: dict, source="<dict>") -> Case:
         placement=p.take("placement", str, "lattice", check=lambda v: v in ("lattice", "random"),
                          what="'lattice' or 'random'"),
         lift=p.take("lift", float, 0.0, check=nonneg, what=">= 0 (m)"),
-        initial_speed=p.take("initial_speed", float, 0.0, check=nonneg, what=">= 0 (m/s)"))
+        initial_speed=p.take("initial_speed", float, 0.0, check=nonneg, what=">= 0 (m/s)"),
+        shape=p.take("shape", str, "sphere", check=lambda v: v in ("sphere", "ellipsoid"),
+                     what="'sphere' or 'ellipsoid'"),
+        aspect=_aspect(src, p.data.pop("aspect", [1.0, 1.0])))
     p.done()
 
     c = _Section(src, "container", top.data.pop("container", None) or _err(src, "container",
@@ -303,6 +322,9 @@ def from_dict(data: dict, source="<dict>") -> Case:
                           settle=t.take("settle", bool, True))
         t.done()
     top.done()
+    if material.rolling_damping > 0 and particles.shape != "ellipsoid":
+        _err(src, "material.rolling_damping", "applies to ellipsoid contacts only "
+                                               "(particles.shape = \"ellipsoid\")")
     return Case(material, particles, container, run, output, grid, trim, parallel, source)
 
 

@@ -90,3 +90,10 @@ def velocities(case, rng) -> np.ndarray:
     u = rng.normal(size=(n, 3))
     u /= np.linalg.norm(u, axis=1)[:, None]
     return case.particles.initial_speed * u
+
+
+def orientations(n, rng) -> np.ndarray:
+    """Unit quaternions (scalar first) uniform on the rotation group (normalised 4-D Gaussians)."""
+    q = rng.normal(size=(n, 4))
+    q /= np.linalg.norm(q, axis=1)[:, None]
+    return q

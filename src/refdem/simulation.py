@@ -21,6 +21,7 @@ import stressgrid as sg
 from . import config as cfg
 from . import parallel as par
 from . import placement
+from .kernels import ellipsoids as KE
 from .kernels import spheres as K
 from .materials import Material, effective_modulus, effective_shear_modulus, rayleigh_time
 
@@ -78,7 +79,18 @@ class Simulation:
             state = {"x": x, "radius": radius}
             if case.particles.initial_speed > 0:
                 state["v"] = placement.velocities(case, rng)
-        radius = np.asarray(state["radius"], float).copy()
+            if case.particles.shape == "ellipsoid":
+                ba, ca = case.particles.aspect
+                state["semi"] = radius[:, None] * np.array([1.0, ba, ca])
+                state["q"] = placement.orientations(len(radius), rng)
+        self.ellipsoid = state.get("semi") is not None
+        if self.ellipsoid:
+            semi = np.asarray(state["semi"], float)
+            radius = semi[:, 0].copy()
+            q = np.asarray(state["q"], float) if state.get("q") is not None else \
+                np.tile([1.0, 0.0, 0.0, 0.0], (len(semi), 1))
+        else:
+            radius = np.asarray(state["radius"], float).copy()
         x = np.ascontiguousarray(state["x"], dtype=float).copy()
         n = len(radius)
         self.n = n
@@ -97,13 +109,17 @@ class Simulation:
         if self.dom.adaptive:
             self.dom._even((x - radius[:, None]).min(axis=0), (x + radius[:, None]).max(axis=0))
         if state.get("check", True):
-            self._check_inside(x, radius)
+            self._check_inside(x, radius, (semi, q) if self.ellipsoid else None)
         mine = self.dom.owner(x) == self.rank
         gid = np.arange(1, n + 1, dtype=np.int64) if state.get("gid") is None else \
             np.asarray(state["gid"], np.int64)
         zeros = np.zeros((n, 3))
+        self.stats = np.zeros(2, np.int64)          # ellipsoids: narrow-phase calls, iterations
         self._set_owned(gid[mine], radius[mine], x[mine],
-                        _pick(state.get("v"), zeros)[mine], _pick(state.get("w"), zeros)[mine])
+                        _pick(state.get("v"), zeros)[mine], _pick(state.get("w"), zeros)[mine],
+                        semi=semi[mine] if self.ellipsoid else None,
+                        q=q[mine] if self.ellipsoid else None,
+                        L=np.asarray(state["L"])[mine] if state.get("L") is not None else None)
         for name in ("F", "T"):
             if state.get(name) is not None:
                 getattr(self, name)[:] = np.asarray(state[name])[mine]
@@ -130,10 +146,11 @@ class Simulation:
 
     @classmethod
     def from_state(cls, x, radius, v=None, w=None, material=None, container=None, run=None,
-                   **kwargs):
+                   semi=None, q=None, **kwargs):
         """A simulation of given particles (positions, radii, velocities), with the case's
         [material], [container] and [run] tables given as dicts (and optionally
-        ``parallel=``, a [parallel] dict)."""
+        ``parallel=``, a [parallel] dict). Ellipsoids: ``semi`` (n, 3) semi-axes a >= b >= c and
+        ``q`` (n, 4) orientations (scalar first; default: body axes along x, y, z)."""
         x = np.asarray(x, float)
         lo = x.min(axis=0) - 1.0
         extra = {"parallel": kwargs.pop("parallel")} if "parallel" in kwargs else {}
@@ -141,7 +158,8 @@ class Simulation:
             "material": material, "container": container, "run": run, **extra,
             "particles": {"count": len(x), "radius": float(np.max(radius)),
                           "region": {"lo": lo.tolist(), "hi": (x.max(axis=0) + 1.0).tolist()}}})
-        return cls(case, state={"x": x, "radius": radius, "v": v, "w": w}, **kwargs)
+        state = {"x": x, "radius": radius, "v": v, "w": w, "semi": semi, "q": q}
+        return cls(case, state=state, **kwargs)
 
     @classmethod
     def from_config(cls, source, **kwargs):
@@ -189,6 +207,8 @@ class Simulation:
         prm[K.P_SKIN] = 0.2 * float(radius.min())
         prm[K.P_RT] = math.sqrt(4.0 * prm[K.P_GSTAR] / prm[K.P_ESTAR])
         prm[K.P_RT_W] = math.sqrt(4.0 * prm[K.P_GSTAR_W] / prm[K.P_ESTAR_W])
+        prm[K.P_RSTAR] = m.fixed_hertz_radius or 0.0
+        prm[K.P_XIR] = m.rolling_damping
         self.prm = prm
         self.rayleigh = rayleigh_time(radius.min(), self.material)
         # a particle further than this outside the container has left the domain
@@ -196,27 +216,55 @@ class Simulation:
         density = m.density
         self._mass_of = lambda r: density * 4.0 / 3.0 * np.pi * r ** 3
 
-    def _check_inside(self, x, radius):
+    def _check_inside(self, x, radius, ellipsoids=None):
+        rot = None
+        if ellipsoids is not None:
+            rot = sg.snapshot.quaternion_to_matrix(ellipsoids[1])
         for k in range(6):
             if not self.walls_on[k]:
                 continue
             gap = (x - self.walls_p[k]) @ self.walls_n[k]
-            if np.any(gap < radius):
-                p = int(np.argmin(gap - radius))
+            reach = radius
+            if rot is not None:      # the support distance along the wall normal
+                body = np.einsum("nji,j->ni", rot, self.walls_n[k])
+                reach = np.sqrt(np.sum((ellipsoids[0] * body) ** 2, axis=1))
+            if np.any(gap < reach):
+                p = int(np.argmin(gap - reach))
                 raise cfg.ConfigError(
                     f"{self.case.source}: particle {p + 1} at {x[p].round(6).tolist()} "
                     f"starts overlapping wall {self.wall_names[k]} (move particles.region inside "
                     f"the container)")
 
-    def _set_owned(self, gid, radius, x, v, w, whist=None, mass=None, inertia=None):
-        """Make these the owned particles (no ghosts yet); history slots emptied."""
+    def _set_owned(self, gid, radius, x, v, w, whist=None, mass=None, inertia=None, semi=None,
+                   q=None, L=None):
+        """Make these the owned particles (no ghosts yet); history slots emptied. Ellipsoids
+        also take their semi-axes, orientations and (if known) angular momenta; without ``L``
+        it is computed from ``w``."""
         n = len(gid)
         self.nown = n
         self.gid = np.ascontiguousarray(gid, np.int64)
         self.radius = np.ascontiguousarray(radius, float)
-        self.mass = self._mass_of(self.radius) if mass is None else np.ascontiguousarray(mass)
-        self.inertia = (0.4 * self.mass * self.radius ** 2 if inertia is None
-                        else np.ascontiguousarray(inertia))
+        if self.ellipsoid:
+            self.semi = np.ascontiguousarray(semi, float)
+            self.q = np.ascontiguousarray(q, float)
+            vol = self.semi.prod(axis=1)
+            dens = self.case.material.density
+            self.mass = dens * 4.0 / 3.0 * np.pi * vol if mass is None else \
+                np.ascontiguousarray(mass)
+            s2 = self.semi ** 2
+            self.ib = self.mass[:, None] / 5.0 * np.stack(
+                [s2[:, 1] + s2[:, 2], s2[:, 0] + s2[:, 2], s2[:, 0] + s2[:, 1]], axis=1)
+            self.inertia = self.ib.mean(axis=1)
+            self.M = np.zeros((n, 6))
+            if L is None:
+                rot = sg.snapshot.quaternion_to_matrix(self.q) if n else np.zeros((0, 3, 3))
+                body_w = np.einsum("nji,nj->ni", rot, np.asarray(w, float))
+                L = np.einsum("nij,nj->ni", rot, self.ib * body_w)
+            self.L = np.ascontiguousarray(L, float)
+        else:
+            self.mass = self._mass_of(self.radius) if mass is None else np.ascontiguousarray(mass)
+            self.inertia = (0.4 * self.mass * self.radius ** 2 if inertia is None
+                            else np.ascontiguousarray(inertia))
         self.x = np.ascontiguousarray(x, float)
         self.v = np.ascontiguousarray(v, float)
         self.w = np.ascontiguousarray(w, float)
@@ -228,6 +276,9 @@ class Simulation:
         self.hist_n = np.zeros(n, np.int64)
         self.hist_gid = np.zeros((n, nslot), np.int64)
         self.hist_s = np.zeros((n, nslot, 3))
+        if self.ellipsoid and n:
+            w_arr = self.w
+            KE.derive(0, n, self.q, self.L, self.ib, self.semi, w_arr, self.M, True)
 
     def _load_slots(self, rows):
         """History rows (owner gid, partner gid, s0, s1, s2) into the owned particles' slots."""
@@ -267,9 +318,12 @@ class Simulation:
     def _owned_rows(self):
         """One float64 row per owned particle: gid, radius, mass, inertia, x, v, w, whist."""
         n = self.nown
-        return np.concatenate([self.gid[:n, None].astype(float), self.radius[:n, None],
-                               self.mass[:n, None], self.inertia[:n, None], self.x[:n],
-                               self.v[:n], self.w[:n], self.whist[:n].reshape(n, 18)], axis=1)
+        cols = [self.gid[:n, None].astype(float), self.radius[:n, None], self.mass[:n, None],
+                self.inertia[:n, None], self.x[:n], self.v[:n], self.w[:n],
+                self.whist[:n].reshape(n, 18)]
+        if self.ellipsoid:            # columns 31.. : semi-axes, quaternion, L
+            cols += [self.semi[:n], self.q[:n], self.L[:n]]
+        return np.concatenate(cols, axis=1)
 
     def _slot_rows(self):
         """The owned particles' history rows (partner gid, spring), in particle order."""
@@ -290,9 +344,11 @@ class Simulation:
                 rows, slots, sc = d.migrate(self._owned_rows(), self._slot_rows(),
                                             self.hist_n[:self.nown].copy())
                 self.migrated += d.migrated
+                ell = {"semi": rows[:, 31:34], "q": rows[:, 34:38],
+                       "L": rows[:, 38:41]} if self.ellipsoid else {}
                 self._set_owned(rows[:, 0].astype(np.int64), rows[:, 1], rows[:, 4:7],
                                 rows[:, 7:10], rows[:, 10:13], rows[:, 13:31].reshape(-1, 6, 3),
-                                rows[:, 2], rows[:, 3])
+                                rows[:, 2], rows[:, 3], **ell)
                 if len(sc) and sc.max() > self.nslot:
                     self._grow_slots(int(sc.max()))
                 own = np.repeat(np.arange(len(sc)), sc)
@@ -303,17 +359,21 @@ class Simulation:
             else:
                 self._trim_to_owned()
             idx = d.select_ghosts(self.x[:self.nown])
-            ghosts = d.exchange(np.concatenate(
-                [self.gid[idx, None].astype(float), self.radius[idx, None],
-                 self.mass[idx, None], self.inertia[idx, None], self.x[idx], self.v[idx],
-                 self.w[idx]], axis=1))
-            self._append_ghosts(ghosts)
+            cols = [self.gid[idx, None].astype(float), self.radius[idx, None],
+                    self.mass[idx, None], self.inertia[idx, None], self.x[idx], self.v[idx],
+                    self.w[idx]]
+            if self.ellipsoid:
+                cols += [self.semi[idx], self.q[idx]]
+            self._append_ghosts(d.exchange(np.concatenate(cols, axis=1)))
         self._build_list()
         self.rebuilds += 1
 
     def _trim_to_owned(self):
         n = self.nown
-        for name in ("gid", "radius", "mass", "inertia", "x", "v", "w"):
+        names = ("gid", "radius", "mass", "inertia", "x", "v", "w")
+        if self.ellipsoid:
+            names += ("semi", "q", "M")
+        for name in names:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n]))
 
     def _append_ghosts(self, g):
@@ -325,6 +385,12 @@ class Simulation:
         self.x = np.ascontiguousarray(np.concatenate([self.x, g[:, 4:7]]))
         self.v = np.ascontiguousarray(np.concatenate([self.v, g[:, 7:10]]))
         self.w = np.ascontiguousarray(np.concatenate([self.w, g[:, 10:13]]))
+        if self.ellipsoid:
+            self.semi = np.ascontiguousarray(np.concatenate([self.semi, g[:, 13:16]]))
+            self.q = np.ascontiguousarray(np.concatenate([self.q, g[:, 16:20]]))
+            self.M = np.zeros((len(self.gid), 6))
+            KE.derive(0, len(self.gid), self.q, self.L, self.ib, self.semi, self.w, self.M,
+                      False)
 
     def _forward(self):
         """This step's positions and velocities of the ghosts, from their owners."""
@@ -336,6 +402,11 @@ class Simulation:
             self._send_buf = np.empty((len(idx), 9))
         K.pack_state(idx, self.x, self.v, self.w, self._send_buf)
         K.unpack_state(d.exchange(self._send_buf), self.x, self.v, self.w, self.nown)
+        if self.ellipsoid:
+            n = self.nown
+            self.q[n:] = d.exchange(np.ascontiguousarray(self.q[idx]))
+            KE.derive(n, len(self.gid), self.q, self.L, self.ib, self.semi, self.w, self.M,
+                      False)
 
     def _build_list(self):
         nloc = len(self.gid)
@@ -423,8 +494,52 @@ class Simulation:
                 self.rec_b, self.rec_c, self.rec_f, self.rec_w_i, self.rec_w_k, self.rec_w_c,
                 self.rec_w_f, self.counts)
 
+    def _ell_force_args(self, record):
+        return (self.x, self.v, self.w, self.M, self.semi, self.radius, self.mass, self.inertia,
+                self.gravity, self.nown, self.proc, self.row_start, self.nb_j, self.nb_s, self.near,
+                self.whist, self.walls_p, self.walls_n, self.F, self.T, self.prm, self.energy,
+                record, self.rec_a, self.rec_b, self.rec_c, self.rec_f, self.rec_w_i,
+                self.rec_w_k, self.rec_w_c, self.rec_w_f, self.counts, self.stats)
+
+    def _force_step(self, record):
+        if self.ellipsoid:
+            KE.force_step(*self._ell_force_args(record))
+        else:
+            K.force_step(*self._force_args(record))
+
+    def _kick(self, h):
+        if self.ellipsoid:
+            KE.kick(self.v, self.L, self.w, self.F, self.T, self.mass, self.q, self.ib,
+                    self.semi, self.M, self.nown, h)
+        else:
+            K.kick(self.v, self.w, self.F, self.T, self.mass, self.inertia, self.nown, h)
+
+    def _kick_drift(self, h, dt, half2):
+        if self.ellipsoid:
+            return KE.kick_drift(self.x, self.v, self.L, self.w, self.F, self.T, self.mass,
+                                 self.q, self.ib, self.semi, self.M, self.nown, h, dt,
+                                 self.x_ref, half2)
+        return K.kick_drift(self.x, self.v, self.w, self.F, self.T, self.mass, self.inertia,
+                            self.nown, h, dt, self.x_ref, half2)
+
+    def _advance_block(self, left):
+        if self.ellipsoid:
+            return KE.advance_block(
+                left, self.x, self.v, self.w, self.L, self.q, self.ib, self.M, self.semi,
+                self.radius, self.mass, self.inertia, self.gravity, self.nown, self.proc, self.row_start,
+                self.nb_j, self.nb_s, self.near, self.whist, self.walls_p, self.walls_n, self.F,
+                self.T, self.x_ref, self.prm, self.energy, self.rec_a, self.rec_b, self.rec_c,
+                self.rec_f, self.rec_w_i, self.rec_w_k, self.rec_w_c, self.rec_w_f,
+                self.counts, self.stats, True)
+        return K.advance_block(
+            left, self.x, self.v, self.w, self.radius, self.mass, self.inertia,
+            self.gravity, self.nown, self.proc, self.row_start, self.nb_j, self.nb_s,
+            self.near, self.whist, self.walls_p, self.walls_n, self.F, self.T,
+            self.x_ref, self.prm, self.energy, self.rec_a, self.rec_b, self.rec_c, self.rec_f,
+            self.rec_w_i, self.rec_w_k, self.rec_w_c, self.rec_w_f, self.counts, True)
+
     def _force(self, record):
-        K.force_step(*self._force_args(record))
+        self._force_step(record)
         self.cross_pair_steps += int(self.counts[K.C_CROSS])
         self._collective_status(int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
 
@@ -461,13 +576,7 @@ class Simulation:
         pending = (K.OK, -1)
         while left > 0:
             if self.size == 1:
-                done = K.advance_block(
-                    left, self.x, self.v, self.w, self.radius, self.mass, self.inertia,
-                    self.gravity, self.nown, self.proc, self.row_start, self.nb_j, self.nb_s,
-                    self.near, self.whist, self.walls_p, self.walls_n, self.F, self.T,
-                    self.x_ref, self.prm,
-                    self.energy, self.rec_a, self.rec_b, self.rec_c, self.rec_f, self.rec_w_i,
-                    self.rec_w_k, self.rec_w_c, self.rec_w_f, self.counts, True)
+                done = self._advance_block(left)
                 self.step += done
                 left -= done
                 if self.counts[K.C_STATUS] == K.OK:
@@ -483,8 +592,7 @@ class Simulation:
                                             int(self.counts[K.C_PARTICLE]))
             else:
                 t0 = time.perf_counter()
-                far = K.kick_drift(self.x, self.v, self.w, self.F, self.T, self.mass,
-                                   self.inertia, self.nown, 0.5 * dt, dt, self.x_ref, half2)
+                far = self._kick_drift(0.5 * dt, dt, half2)
                 self.step += 1
                 left -= 1
                 t1 = time.perf_counter()
@@ -503,13 +611,13 @@ class Simulation:
                     self._forward()
                     t2 = time.perf_counter()
                     self.timing["comm"] += t2 - t1
-                K.force_step(*self._force_args(left == 0))
+                self._force_step(left == 0)
                 self.cross_pair_steps += int(self.counts[K.C_CROSS])
                 pending = (int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
                 self.timing["compute"] += (t1 - t0) + (time.perf_counter() - t2)
                 if left == 0:
                     self._collective_status(*pending)
-            K.kick(self.v, self.w, self.F, self.T, self.mass, self.inertia, self.nown, 0.5 * dt)
+            self._kick(0.5 * dt)
         self.time = self.step * dt
 
     # ------------------------------------------------------------------ measures
@@ -528,7 +636,8 @@ class Simulation:
     def energies(self) -> dict:
         n = self.nown
         kin = 0.5 * float(np.sum(self.mass[:n, None] * self.v[:n] ** 2))
-        rot = 0.5 * float(np.sum(self.inertia[:n, None] * self.w[:n] ** 2))
+        rot = 0.5 * float(np.sum(self.L[:n] * self.w[:n])) if self.ellipsoid else \
+            0.5 * float(np.sum(self.inertia[:n, None] * self.w[:n] ** 2))
         grav = -float(np.sum(self.mass[:n] * (self.x[:n] @ self.gravity)))
         kin, rot, grav, el, damp, fric = self._sum(
             [kin, rot, grav, self.energy[K.E_ELASTIC], self.energy[K.E_DAMP],
@@ -542,10 +651,12 @@ class Simulation:
         particle it owns, its wall contacts), as float64 rows."""
         n = self.nown
         a = self.F[:n] / self.mass[:n, None]
-        dw = self.T[:n] / self.inertia[:n, None]
-        prow = np.concatenate([self.gid[:n, None].astype(float), self.x[:n], self.v[:n],
-                               self.w[:n], a, dw, self.mass[:n, None], self.radius[:n, None]],
-                              axis=1)
+        dw = self._angular_acceleration()
+        cols = [self.gid[:n, None].astype(float), self.x[:n], self.v[:n], self.w[:n], a, dw,
+                self.mass[:n, None], self.radius[:n, None]]
+        if self.ellipsoid:
+            cols += [self.semi[:n], self.q[:n]]
+        prow = np.concatenate(cols, axis=1)
         npair, nwall = int(self.counts[K.C_PAIRS]), int(self.counts[K.C_WALLS])
         ra, rb = self.rec_a[:npair], self.rec_b[:npair]
         keep = ra < n
@@ -558,6 +669,17 @@ class Simulation:
                                self.rec_w_c[:nwall], self.rec_w_f[:nwall]], axis=1)
         return prow, crow, wrow
 
+    def _angular_acceleration(self):
+        """dw/dt of the owned particles: T/I for spheres; for ellipsoids Euler's equations,
+        R I⁻¹ Rᵀ (T - w x L) in the global frame."""
+        n = self.nown
+        if not self.ellipsoid:
+            return self.T[:n] / self.inertia[:n, None]
+        rot = sg.snapshot.quaternion_to_matrix(self.q[:n]) if n else np.zeros((0, 3, 3))
+        rhs = self.T[:n] - np.cross(self.w[:n], self.L[:n])
+        body = np.einsum("nji,nj->ni", rot, rhs) / self.ib[:n]
+        return np.einsum("nij,nj->ni", rot, body)
+
     def _snapshot_of(self, rows):
         prow, crow, wrow = (self.dom.gather_rows(r) for r in rows)
         if self.rank != 0:
@@ -566,9 +688,15 @@ class Simulation:
         crow = crow[np.lexsort((crow[:, 1], crow[:, 0]))]
         wrow = wrow[np.lexsort((wrow[:, 1], wrow[:, 0]))]
         p = {"id": prow[:, 0].astype(np.int64)}
-        for k, name in enumerate(("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "ax",
-                                  "ay", "az", "dwx", "dwy", "dwz", "mass", "radius")):
+        names = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "ax", "ay", "az", "dwx",
+                 "dwy", "dwz", "mass", "radius")
+        if self.ellipsoid:
+            names = names + ("a", "b", "c", "q0", "q1", "q2", "q3")
+            prow[:, 21:25] /= np.linalg.norm(prow[:, 21:25], axis=1)[:, None]
+        for k, name in enumerate(names):
             p[name] = prow[:, 1 + k]
+        if self.ellipsoid:
+            del p["radius"]                 # the semi-axes say it
         contacts = {"i": crow[:, 0].astype(np.int64), "j": crow[:, 1].astype(np.int64)}
         walls = {"i": wrow[:, 0].astype(np.int64),
                  "wall": np.array(self.wall_names, dtype=object)[wrow[:, 1].astype(np.int64)]}
@@ -592,8 +720,16 @@ class Simulation:
         acc = np.zeros((nloc, 3))
         dw = np.zeros((nloc, 3))
         acc[:n] = self.F[:n] / self.mass[:n, None]
-        dw[:n] = self.T[:n] / self.inertia[:n, None]
-        p = {"id": self.gid, "mass": self.mass, "radius": self.radius}
+        dw[:n] = self._angular_acceleration()
+        p = {"id": self.gid, "mass": self.mass}
+        if self.ellipsoid:
+            for k, c in enumerate("abc"):
+                p[c] = self.semi[:, k]
+            q = self.q / np.linalg.norm(self.q, axis=1)[:, None]
+            for k in range(4):
+                p[f"q{k}"] = q[:, k]
+        else:
+            p["radius"] = self.radius
         for a, c in enumerate("xyz"):
             p[c] = self.x[:, a]
             p["v" + c] = self.v[:, a]
@@ -648,7 +784,9 @@ class Simulation:
             raise cfg.ConfigError(f"{p}: exists; not overwritten (use --force)")
         self._springs_to_slots()
         n = self.nown
-        rows = np.concatenate([self._owned_rows(), self.F[:n], self.T[:n]], axis=1)
+        rows = np.concatenate([self._owned_rows()[:, :31], self.F[:n], self.T[:n]] +
+                              ([self.semi[:n], self.q[:n], self.L[:n]] if self.ellipsoid
+                               else []), axis=1)
         slots = self._slot_rows()
         owner = np.repeat(self.gid[:n], self.hist_n[:n]).astype(float)
         slots = np.concatenate([owner[:, None], slots], axis=1)
@@ -676,6 +814,10 @@ class Simulation:
                 f["T"] = rows[:, 34:37]
                 f["slots"] = slots
                 f["energy"] = energy
+                if self.ellipsoid:
+                    f["semi"] = rows[:, 37:40]
+                    f["q"] = rows[:, 40:44]
+                    f["L"] = rows[:, 44:47]
             tmp.replace(p)
         if self.size > 1:
             self.comm.Barrier()
@@ -702,6 +844,9 @@ class Simulation:
                                       f"is not the one this refdem reads (2)")
             state = {name: f[name][()] for name in ("ids", "radius", "x", "v", "w", "whist",
                                                     "F", "T", "slots", "energy")}
+            for name in ("semi", "q", "L"):
+                if name in f:
+                    state[name] = f[name][()]
             step, t = int(f.attrs["step"]), float(f.attrs["time"])
         state["gid"] = state.pop("ids")
         state["check"] = False
@@ -760,7 +905,8 @@ class Simulation:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
         for name in ("x", "v", "w", "F", "T", "x_ref"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
-        for name in ("whist", "hist_n", "hist_gid", "hist_s"):
+        extra = ("semi", "q", "L", "ib", "M") if self.ellipsoid else ()
+        for name in ("whist", "hist_n", "hist_gid", "hist_s") + extra:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
         self.nown = int(keep.sum())
         self._cap_list_clear()
