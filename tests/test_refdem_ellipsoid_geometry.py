@@ -20,24 +20,24 @@ def full(m):
 
 
 def reference(xa, ma, xb, mb):
-    """Penetration depth and normal: min over unit n of sqrt(nᵀMa n) + sqrt(nᵀMb n) - r·n,
-    tightly converged from several starts."""
+    """Penetration depth and normal: the minimum over unit n of
+    sqrt(nᵀMa n) + sqrt(nᵀMb n) - r·n (the depth along the common normal of the overlapping
+    surfaces), by BFGS with its analytic gradient from several starts, tightly converged."""
     A, B, r = full(ma), full(mb), xb - xa
 
-    def g(v):
-        n = v / np.linalg.norm(v)
-        return np.sqrt(n @ A @ n) + np.sqrt(n @ B @ n) - r @ n
+    def f(v):
+        length = np.linalg.norm(v)
+        ga, gb = np.sqrt(v @ A @ v), np.sqrt(v @ B @ v)
+        val = ga + gb - r @ v
+        grad = (A @ v / ga + B @ v / gb - r) / length - val * v / length ** 3
+        return val / length, grad
 
     best = None
-    starts = [r] + list(np.eye(3)) + list(-np.eye(3))
-    for s in starts:
-        res = minimize(g, s, method="BFGS", options={"gtol": 1e-14, "maxiter": 500})
-        res = minimize(g, res.x, method="Nelder-Mead",
-                       options={"xatol": 1e-13, "fatol": 1e-18, "maxiter": 4000})
+    for s in [r] + list(np.eye(3)) + list(-np.eye(3)):
+        res = minimize(f, s, jac=True, method="BFGS", options={"gtol": 1e-13, "maxiter": 400})
         if best is None or res.fun < best.fun:
             best = res
-    n = best.x / np.linalg.norm(best.x)
-    return best.fun, n
+    return best.fun, best.x / np.linalg.norm(best.x)
 
 
 def touching_pair(rng, aspect):
@@ -63,7 +63,7 @@ def test_normal_and_overlap_match_the_reference_for_small_overlaps(aspect):
     rng = np.random.default_rng(sum(int(10 * v) for v in aspect))
     worst_angle = worst_rel = 0.0
     iterations = []
-    for _ in range(120):
+    for _ in range(340):                     # 1,020 pairs over the three aspect ratios
         xa, ma, sa, mb, sb, u, t0 = touching_pair(rng, aspect)
         eps = rng.uniform(1e-4, 3e-3) * min(sa[2], sb[2])
         xb = (t0 - eps) * u
@@ -76,8 +76,9 @@ def test_normal_and_overlap_match_the_reference_for_small_overlaps(aspect):
         angle = np.degrees(np.arccos(np.clip(np.dot([n0, n1, n2], ref_n), -1, 1)))
         worst_angle = max(worst_angle, angle)
         worst_rel = max(worst_rel, abs(d - ref_d) / ref_d)
-    assert worst_angle < 0.1, worst_angle
+    assert worst_angle < 0.1, worst_angle          # the issue's bounds; measured far below
     assert worst_rel < 0.01, worst_rel
+    print(f"worst normal error {worst_angle:.2e} deg, worst overlap error {worst_rel:.2e}")
     assert np.mean(iterations) < 8
 
 

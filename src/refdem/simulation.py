@@ -157,6 +157,7 @@ class Simulation:
         case = cfg.from_dict({
             "material": material, "container": container, "run": run, **extra,
             "particles": {"count": len(x), "radius": float(np.max(radius)),
+                          "shape": "sphere" if semi is None else "ellipsoid",
                           "region": {"lo": lo.tolist(), "hi": (x.max(axis=0) + 1.0).tolist()}}})
         state = {"x": x, "radius": radius, "v": v, "w": w, "semi": semi, "q": q}
         return cls(case, state=state, **kwargs)

@@ -9,7 +9,9 @@ Contact of two ellipsoids (Perram & Wertheim 1985). ``F(λ) = λ(1-λ) rᵀ G(λ
 ``G = (1-λ) M_A + λ M_B`` and ``r = x_B - x_A``. It is concave on ``[0, 1]``, and its maximum is
 below 1 exactly when the two overlap. It is maximised by Newton's method on ``F'(λ) = 0``, kept
 inside a bisection bracket. At the maximum, ``k = G⁻¹ r`` is the common normal of the two
-ellipsoids scaled until they just touch: ``n = k / |k|``, from A to B.
+ellipsoids scaled until they just touch. ``k / |k|`` is the starting normal; two Newton steps
+on the sphere then take it to the minimum of the support-distance overlap below, the common
+normal of the overlapping surfaces (``refine_normal``), from A to B.
 
 The overlap is measured along that normal from the support distances. ``h(n) = sqrt(nᵀ M n)``
 is the distance from an ellipsoid's centre to its tangent plane of normal ``n``, so
@@ -29,6 +31,7 @@ from .._numba import njit
 
 PW_TOL = 1e-12          # convergence of lambda
 PW_MAXIT = 50
+REFINE = 2              # Newton steps from the Perram–Wertheim normal to the common normal
 
 
 @njit
@@ -132,6 +135,69 @@ def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, 
 
 
 @njit
+def refine_normal(n0, n1, n2, a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22,
+                  r0, r1, r2, iterations):
+    """Newton steps on the unit sphere towards the minimum of the support-distance overlap
+    ``g(n) = h_A(n) + h_B(n) - r·n``. There the surfaces' farthest points along ``±n`` face each
+    other along ``n`` (the common normal), and the force along ``n`` is the gradient of an
+    overlap potential, so elastic contacts conserve energy. A step that is not a descent, or
+    turns the normal by more than 0.1 rad, is not taken."""
+    for _ in range(iterations):
+        a0, a1, a2 = sym_apply(a00, a01, a02, a11, a12, a22, n0, n1, n2)
+        b0, b1, b2 = sym_apply(b00, b01, b02, b11, b12, b22, n0, n1, n2)
+        ha = math.sqrt(n0 * a0 + n1 * a1 + n2 * a2)
+        hb = math.sqrt(n0 * b0 + n1 * b1 + n2 * b2)
+        g0 = a0 / ha + b0 / hb - r0
+        g1 = a1 / ha + b1 / hb - r1
+        g2 = a2 / ha + b2 / hb - r2
+        gn = g0 * n0 + g1 * n1 + g2 * n2
+        # a tangent basis t, s
+        if abs(n0) < 0.9:
+            t0, t1, t2 = 0.0, n2, -n1
+        else:
+            t0, t1, t2 = -n2, 0.0, n0
+        tl = 1.0 / math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        t0 *= tl
+        t1 *= tl
+        t2 *= tl
+        s0 = n1 * t2 - n2 * t1
+        s1 = n2 * t0 - n0 * t2
+        s2 = n0 * t1 - n1 * t0
+        # Hessian of h at n: (M - (M n)(M n)ᵀ / h²) / h, for both bodies, in the basis t, s
+        at_ = a0 * t0 + a1 * t1 + a2 * t2
+        as_ = a0 * s0 + a1 * s1 + a2 * s2
+        bt_ = b0 * t0 + b1 * t1 + b2 * t2
+        bs_ = b0 * s0 + b1 * s1 + b2 * s2
+        mt0, mt1, mt2 = sym_apply(a00, a01, a02, a11, a12, a22, t0, t1, t2)
+        ms0, ms1, ms2 = sym_apply(a00, a01, a02, a11, a12, a22, s0, s1, s2)
+        nt0, nt1, nt2 = sym_apply(b00, b01, b02, b11, b12, b22, t0, t1, t2)
+        ns0, ns1, ns2 = sym_apply(b00, b01, b02, b11, b12, b22, s0, s1, s2)
+        htt = ((t0 * mt0 + t1 * mt1 + t2 * mt2) - at_ * at_ / (ha * ha)) / ha + \
+            ((t0 * nt0 + t1 * nt1 + t2 * nt2) - bt_ * bt_ / (hb * hb)) / hb - gn
+        hss = ((s0 * ms0 + s1 * ms1 + s2 * ms2) - as_ * as_ / (ha * ha)) / ha + \
+            ((s0 * ns0 + s1 * ns1 + s2 * ns2) - bs_ * bs_ / (hb * hb)) / hb - gn
+        hts = ((t0 * ms0 + t1 * ms1 + t2 * ms2) - at_ * as_ / (ha * ha)) / ha + \
+            ((t0 * ns0 + t1 * ns1 + t2 * ns2) - bt_ * bs_ / (hb * hb)) / hb
+        gt = g0 * t0 + g1 * t1 + g2 * t2
+        gs = g0 * s0 + g1 * s1 + g2 * s2
+        det = htt * hss - hts * hts
+        if not (htt > 0.0 and det > 0.0):
+            break
+        dt_ = -(hss * gt - hts * gs) / det
+        ds_ = -(htt * gs - hts * gt) / det
+        if dt_ * dt_ + ds_ * ds_ > 0.01:
+            break
+        n0 += dt_ * t0 + ds_ * s0
+        n1 += dt_ * t1 + ds_ * s1
+        n2 += dt_ * t2 + ds_ * s2
+        nl = 1.0 / math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        n0 *= nl
+        n1 *= nl
+        n2 *= nl
+    return n0, n1, n2
+
+
+@njit
 def pair_geometry(xa0, xa1, xa2, a00, a01, a02, a11, a12, a22, vol_a,
                   xb0, xb1, xb2, b00, b01, b02, b11, b12, b22, vol_b):
     """Contact of two ellipsoids. ``vol_*`` is each one's ``a b c``.
@@ -146,9 +212,8 @@ def pair_geometry(xa0, xa1, xa2, a00, a01, a02, a11, a12, a22, vol_a,
     if fmax >= 1.0:
         return -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, it
     kn = 1.0 / math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
-    n0 = k0 * kn
-    n1 = k1 * kn
-    n2 = k2 * kn
+    n0, n1, n2 = refine_normal(k0 * kn, k1 * kn, k2 * kn, a00, a01, a02, a11, a12, a22,
+                               b00, b01, b02, b11, b12, b22, r0, r1, r2, REFINE)
     ma0, ma1, ma2 = sym_apply(a00, a01, a02, a11, a12, a22, n0, n1, n2)
     mb0, mb1, mb2 = sym_apply(b00, b01, b02, b11, b12, b22, n0, n1, n2)
     ha = math.sqrt(n0 * ma0 + n1 * ma1 + n2 * ma2)
