@@ -164,7 +164,20 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
             b1 = x[j, 1] - x[i, 1]
             b2 = x[j, 2] - x[i, 2]
             rsum = radius[i] + radius[j]
-            if b0 * b0 + b1 * b1 + b2 * b2 >= rsum * rsum:
+            dist2 = b0 * b0 + b1 * b1 + b2 * b2
+            if dist2 >= rsum * rsum:
+                nb_s[k, 0] = 0.0
+                nb_s[k, 1] = 0.0
+                nb_s[k, 2] = 0.0
+                continue
+            # separating-axis test along the centre line: apart when the centres are further
+            # apart than the two support distances along it (cheap; spares the narrow phase)
+            ha2 = (M[i, 0] * b0 * b0 + M[i, 3] * b1 * b1 + M[i, 5] * b2 * b2 +
+                   2.0 * (M[i, 1] * b0 * b1 + M[i, 2] * b0 * b2 + M[i, 4] * b1 * b2))
+            hb2 = (M[j, 0] * b0 * b0 + M[j, 3] * b1 * b1 + M[j, 5] * b2 * b2 +
+                   2.0 * (M[j, 1] * b0 * b1 + M[j, 2] * b0 * b2 + M[j, 4] * b1 * b2))
+            # h_A(u) + h_B(u) <= |r| with u = r/|r|  <=>  sqrt(ha2) + sqrt(hb2) <= |r|²
+            if math.sqrt(ha2) + math.sqrt(hb2) <= dist2:
                 nb_s[k, 0] = 0.0
                 nb_s[k, 1] = 0.0
                 nb_s[k, 2] = 0.0
