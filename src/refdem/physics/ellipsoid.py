@@ -82,9 +82,10 @@ def sym_apply(m00, m01, m02, m11, m12, m22, v0, v1, v2):
 
 
 @njit
-def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, r0, r1, r2):
-    """Maximise the Perram–Wertheim function. Returns ``(F_max, k0, k1, k2, iterations)``:
-    overlap when ``F_max < 1``; ``k`` is along the contact normal from A to B."""
+def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, r0, r1, r2,
+                    lam0=0.5):
+    """Maximise the Perram–Wertheim function from ``lam0``. Returns ``(F_max, k0, k1, k2,
+    iterations)``: overlap when ``F_max < 1``; ``k`` is along the contact normal from A to B."""
     d00 = b00 - a00
     d01 = b01 - a01
     d02 = b02 - a02
@@ -93,7 +94,7 @@ def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, 
     d22 = b22 - a22
     lo = 0.0
     hi = 1.0
-    lam = 0.5
+    lam = lam0
     it = 0
     k0 = k1 = k2 = 0.0
     for it in range(1, PW_MAXIT + 1):
@@ -207,8 +208,14 @@ def pair_geometry(xa0, xa1, xa2, a00, a01, a02, a11, a12, a22, vol_a,
     r0 = xb0 - xa0
     r1 = xb1 - xa1
     r2 = xb2 - xa2
+    # start from the share of the support distances along the centre line (exact for spheres)
+    e0, e1, e2 = sym_apply(a00, a01, a02, a11, a12, a22, r0, r1, r2)
+    ha = math.sqrt(r0 * e0 + r1 * e1 + r2 * e2)
+    e0, e1, e2 = sym_apply(b00, b01, b02, b11, b12, b22, r0, r1, r2)
+    hb = math.sqrt(r0 * e0 + r1 * e1 + r2 * e2)
     fmax, k0, k1, k2, it = perram_wertheim(a00, a01, a02, a11, a12, a22,
-                                           b00, b01, b02, b11, b12, b22, r0, r1, r2)
+                                           b00, b01, b02, b11, b12, b22, r0, r1, r2,
+                                           ha / (ha + hb))
     if fmax >= 1.0:
         return -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, it
     kn = 1.0 / math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
