@@ -34,12 +34,15 @@ from .spheres import (C_CROSS, C_PAIRS, C_PARTICLE, C_STATUS, C_WALLS, E_DAMP, E
 
 
 @njit
-def derive(first, last, q, L, ib, semi, w, M, with_w):
-    """Shape matrices (and, with ``with_w``, angular velocities) of particles first..last-1."""
+def derive(first, last, q, L, ib, semi, w, M, with_w, with_m=True):
+    """Shape matrices (``with_m``) and angular velocities (``with_w``) of particles
+    first..last-1."""
     for i in range(first, last):
-        m = shape_matrix(q[i, 0], q[i, 1], q[i, 2], q[i, 3], semi[i, 0], semi[i, 1], semi[i, 2])
-        for k in range(6):
-            M[i, k] = m[k]
+        if with_m:
+            m = shape_matrix(q[i, 0], q[i, 1], q[i, 2], q[i, 3], semi[i, 0], semi[i, 1],
+                             semi[i, 2])
+            for k in range(6):
+                M[i, k] = m[k]
         if with_w:
             r00, r01, r02, r10, r11, r12, r20, r21, r22 = rotation(q[i, 0], q[i, 1], q[i, 2],
                                                                   q[i, 3])
@@ -65,8 +68,8 @@ def _turn(q, pi_, axis, phi):
         q = (q0 * c - q2 * s, q1 * c - q3 * s, q2 * c + q0 * s, q3 * c + q1 * s)
     else:
         q = (q0 * c - q3 * s, q1 * c + q2 * s, q2 * c - q1 * s, q3 * c + q0 * s)
-    cp = math.cos(phi)
-    sp = math.sin(phi)
+    cp = c * c - s * s          # cos(phi) and sin(phi) from the half angle's
+    sp = 2.0 * s * c
     p0, p1, p2 = pi_
     if axis == 0:
         pi_ = (p0, cp * p1 + sp * p2, -sp * p1 + cp * p2)
@@ -104,7 +107,7 @@ def kick(v, L, w, F, T, mass, q, ib, semi, M, nown, h):
         for a in range(3):
             v[i, a] += F[i, a] * im
             L[i, a] += T[i, a] * h
-    derive(0, nown, q, L, ib, semi, w, M, True)
+    derive(0, nown, q, L, ib, semi, w, M, True, False)     # q, so M, unchanged
 
 
 @njit

@@ -9,8 +9,8 @@ Contact of two ellipsoids (Perram & Wertheim 1985). ``F(λ) = λ(1-λ) rᵀ G(λ
 ``G = (1-λ) M_A + λ M_B`` and ``r = x_B - x_A``. It is concave on ``[0, 1]``, and its maximum is
 below 1 exactly when the two overlap. It is maximised by Newton's method on ``F'(λ) = 0``, kept
 inside a bisection bracket. At the maximum, ``k = G⁻¹ r`` is the common normal of the two
-ellipsoids scaled until they just touch. ``k / |k|`` is the starting normal; two Newton steps
-on the sphere then take it to the minimum of the support-distance overlap below, the common
+ellipsoids scaled until they just touch. ``k / |k|`` is the starting normal; one Newton step
+on the sphere then takes it to the minimum of the support-distance overlap below, the common
 normal of the overlapping surfaces (``refine_normal``), from A to B.
 
 The overlap is measured along that normal from the support distances. ``h(n) = sqrt(nᵀ M n)``
@@ -31,7 +31,7 @@ from .._numba import njit
 
 PW_TOL = 1e-12          # convergence of lambda
 PW_MAXIT = 50
-REFINE = 2              # Newton steps from the Perram–Wertheim normal to the common normal
+REFINE = 1              # Newton steps from the Perram–Wertheim normal to the common normal
 
 
 @njit
@@ -82,10 +82,24 @@ def sym_apply(m00, m01, m02, m11, m12, m22, v0, v1, v2):
 
 
 @njit
+def sym_inverse(g00, g01, g02, g11, g12, g22):
+    """The inverse of a symmetric positive definite 3x3 matrix (cofactors), as 6 entries."""
+    c00 = g11 * g22 - g12 * g12
+    c01 = g02 * g12 - g01 * g22
+    c02 = g01 * g12 - g02 * g11
+    c11 = g00 * g22 - g02 * g02
+    c12 = g01 * g02 - g00 * g12
+    c22 = g00 * g11 - g01 * g01
+    inv = 1.0 / (g00 * c00 + g01 * c01 + g02 * c02)
+    return c00 * inv, c01 * inv, c02 * inv, c11 * inv, c12 * inv, c22 * inv
+
+
+@njit
 def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, r0, r1, r2,
                     lam0=0.5):
     """Maximise the Perram–Wertheim function from ``lam0``. Returns ``(F_max, k0, k1, k2,
-    iterations)``: overlap when ``F_max < 1``; ``k`` is along the contact normal from A to B."""
+    iterations)``: overlap when ``F_max < 1``; ``k`` is along the contact normal from A to B.
+    Each iteration inverts ``G`` once and applies it to ``r`` and to ``D k``."""
     d00 = b00 - a00
     d01 = b01 - a01
     d02 = b02 - a02
@@ -97,11 +111,13 @@ def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, 
     lam = lam0
     it = 0
     k0 = k1 = k2 = 0.0
+    rk = 0.0
     for it in range(1, PW_MAXIT + 1):
         u = 1.0 - lam
-        k0, k1, k2 = sym_solve(u * a00 + lam * b00, u * a01 + lam * b01, u * a02 + lam * b02,
-                               u * a11 + lam * b11, u * a12 + lam * b12, u * a22 + lam * b22,
-                               r0, r1, r2)
+        i00, i01, i02, i11, i12, i22 = sym_inverse(
+            u * a00 + lam * b00, u * a01 + lam * b01, u * a02 + lam * b02,
+            u * a11 + lam * b11, u * a12 + lam * b12, u * a22 + lam * b22)
+        k0, k1, k2 = sym_apply(i00, i01, i02, i11, i12, i22, r0, r1, r2)
         rk = r0 * k0 + r1 * k1 + r2 * k2
         e0, e1, e2 = sym_apply(d00, d01, d02, d11, d12, d22, k0, k1, k2)
         kdk = k0 * e0 + k1 * e1 + k2 * e2
@@ -110,28 +126,21 @@ def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, 
             lo = lam
         else:
             hi = lam
-        p0, p1, p2 = sym_solve(u * a00 + lam * b00, u * a01 + lam * b01, u * a02 + lam * b02,
-                               u * a11 + lam * b11, u * a12 + lam * b12, u * a22 + lam * b22,
-                               e0, e1, e2)
+        p0, p1, p2 = sym_apply(i00, i01, i02, i11, i12, i22, e0, e1, e2)
         # k' = -G^-1 D k, so D k . k' = -(e . p)
         f2 = -2.0 * rk - 2.0 * (1.0 - 2.0 * lam) * kdk + 2.0 * lam * u * (e0 * p0 + e1 * p1 +
                                                                               e2 * p2)
         if f2 < 0.0:
             step = f1 / f2
             if abs(step) < PW_TOL:
-                lam -= step
-                break
+                break            # F is flat to second order there: k and F stand
             new = lam - step
         else:
             new = 0.5 * (lo + hi)
         if not (lo < new < hi):
             new = 0.5 * (lo + hi)
         lam = new
-    u = 1.0 - lam
-    k0, k1, k2 = sym_solve(u * a00 + lam * b00, u * a01 + lam * b01, u * a02 + lam * b02,
-                           u * a11 + lam * b11, u * a12 + lam * b12, u * a22 + lam * b22,
-                           r0, r1, r2)
-    fmax = lam * u * (r0 * k0 + r1 * k1 + r2 * k2)
+    fmax = lam * (1.0 - lam) * rk
     return fmax, k0, k1, k2, it
 
 
