@@ -30,7 +30,7 @@ from ..physics.ellipsoid import pair_geometry, rotation, shape_matrix, wall_geom
 from ..physics.hertz_mindlin import contact
 from .spheres import (C_CROSS, C_PAIRS, C_PARTICLE, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC,
                       NOT_FINITE, OK, P_DT, P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU,
-                      P_MU_W, P_RSTAR, P_RT, P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD)
+                      P_MU_W, P_RSTAR, P_RT, P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, weights)
 
 
 @njit
@@ -141,13 +141,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
     limit = prm[P_LIMIT] > 0.5
     fixed_r = prm[P_RSTAR]
     xir = prm[P_XIR]
-    for i in range(nloc):
-        F[i, 0] = mass[i] * gravity[0]
-        F[i, 1] = mass[i] * gravity[1]
-        F[i, 2] = mass[i] * gravity[2]
-        T[i, 0] = 0.0
-        T[i, 1] = 0.0
-        T[i, 2] = 0.0
+    weights(F, T, mass, gravity, nloc)
     npair = 0
     ncross = 0
     e_el = 0.0

@@ -224,6 +224,19 @@ def wall_masks(x, radius, nown, skin, walls_p, walls_n, walls_on, near):
 
 
 @njit
+def weights(F, T, mass, gravity, nloc):
+    """Every local particle's force set to its weight and its torque to zero: the start of the
+    canonical sum."""
+    for i in range(nloc):
+        F[i, 0] = mass[i] * gravity[0]
+        F[i, 1] = mass[i] * gravity[1]
+        F[i, 2] = mass[i] * gravity[2]
+        T[i, 0] = 0.0
+        T[i, 1] = 0.0
+        T[i, 2] = 0.0
+
+
+@njit
 def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
                 energy, record, rec_a, rec_b, rec_c, rec_f, counts):
     """Weights, then every listed pair's force and torques added to both particles, springs
@@ -245,13 +258,7 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
     mu = prm[P_MU]
     xi = prm[P_XI]
     xit = prm[P_XIT]
-    for i in range(nloc):
-        F[i, 0] = mass[i] * gravity[0]
-        F[i, 1] = mass[i] * gravity[1]
-        F[i, 2] = mass[i] * gravity[2]
-        T[i, 0] = 0.0
-        T[i, 1] = 0.0
-        T[i, 2] = 0.0
+    weights(F, T, mass, gravity, nloc)
     npair = 0
     ncross = 0
     e_el = 0.0

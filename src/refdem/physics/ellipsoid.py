@@ -59,29 +59,6 @@ def shape_matrix(q0, q1, q2, q3, a, b, c):
 
 
 @njit
-def sym_solve(g00, g01, g02, g11, g12, g22, r0, r1, r2):
-    """Solve ``G k = r`` for a symmetric positive definite 3x3 ``G`` (cofactors)."""
-    c00 = g11 * g22 - g12 * g12
-    c01 = g02 * g12 - g01 * g22
-    c02 = g01 * g12 - g02 * g11
-    c11 = g00 * g22 - g02 * g02
-    c12 = g01 * g02 - g00 * g12
-    c22 = g00 * g11 - g01 * g01
-    det = g00 * c00 + g01 * c01 + g02 * c02
-    inv = 1.0 / det
-    return ((c00 * r0 + c01 * r1 + c02 * r2) * inv,
-            (c01 * r0 + c11 * r1 + c12 * r2) * inv,
-            (c02 * r0 + c12 * r1 + c22 * r2) * inv)
-
-
-@njit
-def sym_apply(m00, m01, m02, m11, m12, m22, v0, v1, v2):
-    return (m00 * v0 + m01 * v1 + m02 * v2,
-            m01 * v0 + m11 * v1 + m12 * v2,
-            m02 * v0 + m12 * v1 + m22 * v2)
-
-
-@njit
 def sym_inverse(g00, g01, g02, g11, g12, g22):
     """The inverse of a symmetric positive definite 3x3 matrix (cofactors), as 6 entries."""
     c00 = g11 * g22 - g12 * g12
@@ -92,6 +69,20 @@ def sym_inverse(g00, g01, g02, g11, g12, g22):
     c22 = g00 * g11 - g01 * g01
     inv = 1.0 / (g00 * c00 + g01 * c01 + g02 * c02)
     return c00 * inv, c01 * inv, c02 * inv, c11 * inv, c12 * inv, c22 * inv
+
+
+@njit
+def sym_solve(g00, g01, g02, g11, g12, g22, r0, r1, r2):
+    """Solve ``G k = r`` for a symmetric positive definite 3x3 ``G``."""
+    i00, i01, i02, i11, i12, i22 = sym_inverse(g00, g01, g02, g11, g12, g22)
+    return sym_apply(i00, i01, i02, i11, i12, i22, r0, r1, r2)
+
+
+@njit
+def sym_apply(m00, m01, m02, m11, m12, m22, v0, v1, v2):
+    return (m00 * v0 + m01 * v1 + m02 * v2,
+            m01 * v0 + m11 * v1 + m12 * v2,
+            m02 * v0 + m12 * v1 + m22 * v2)
 
 
 @njit
