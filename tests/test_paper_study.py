@@ -1,0 +1,48 @@
+"""The paper study's two smallest cases end to end (examples/paper/study.py), checked against
+the paper's claims: at rest, Bagi's RAI below 0.03 % and Weber's above 1 %. Drescher's is far
+above both; the paper's "near 95 %" is measured on its 1,536 bed, and on these narrow columns
+(origin at the container's corner) it is 60-70 % (docs/reproduction.md)."""
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+import stressgrid as sg
+
+STUDY = Path(__file__).resolve().parents[1] / "examples" / "paper" / "study.py"
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    spec = importlib.util.spec_from_file_location("paper_study", STUDY)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    mod.OUT = tmp_path_factory.mktemp("paper")
+    mod.main(["run", "table2-68", "table2-153", "--quiet"])
+    return mod
+
+
+@pytest.mark.parametrize("n", [68, 153])
+def test_smallest_table2_beds_meet_the_papers_claims(study, n):
+    name = f"table2-{n}"
+    assert study.status(name) == "at rest"
+    snap = sg.read(study.OUT / name / "final.h5")
+    assert snap.n_particles == n
+    table = sg.compare(snap)
+    assert table.loc["bagi", "rai"] < 3e-4                  # below 0.03 %
+    assert table.loc["weber", "rai"] > 1e-2                 # above 1 %
+    assert table.loc["drescher", "rai"] > 0.5               # strongly asymmetric (origin 0)
+    assert table.loc["drescher", "rai"] > 3 * table.loc["weber", "rai"]
+    assert table.loc["bagi", "s_zz"] < 0
+
+
+def test_a_finished_case_is_not_rerun_and_the_report_has_it(study, capsys):
+    final = study.OUT / "table2-68" / "final.h5"
+    before = final.stat().st_mtime_ns
+    study.main(["run", "table2-68", "--quiet"])
+    assert final.stat().st_mtime_ns == before
+    study.main(["report"])
+    out = capsys.readouterr().out
+    assert "| 68 |" in out and "| 153 |" in out
+    assert (study.OUT / "table2.csv").exists()
