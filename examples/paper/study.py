@@ -85,8 +85,15 @@ def table2_case(n):
     return SPHERES.format(n=n, side=f"{side:.6g}", height=f"{height:.6g}")
 
 
+# cases run under MPI on this many ranks (stress computed while running, per rank, reduced)
+MPI_RANKS = {"table6-7200": 2}
+
+
 def cases():
-    return {f"table2-{n}": table2_case(n) for n in TABLE2}
+    out = {f"table2-{n}": table2_case(n) for n in TABLE2}
+    # Table 6 / Fig. 10: the paper's 7,200-sphere deposition with its 3 x 3 x 4 compute grid
+    out["table6-7200"] = (ROOT / "examples" / "deposit_7200.toml").read_text()
+    return out
 
 
 def status(name):
@@ -107,6 +114,17 @@ def run_case(name, text, force=False, quiet=False):
     (OUT / name).mkdir(parents=True, exist_ok=True)
     (OUT / name / "case.toml").write_text(text)
     t = time.perf_counter()
+    if name in MPI_RANKS:
+        import subprocess
+
+        mpiexec = Path(sys.executable).with_name("mpiexec")
+        cmd = [str(mpiexec), "-n", str(MPI_RANKS[name]), sys.executable, "-m", "mpi4py", "-m",
+               "refdem", "run", str(OUT / name / "case.toml"), "--out", str(OUT / name),
+               "--force"] + (["--quiet"] if quiet else [])
+        subprocess.run(cmd, check=True)
+        print(f"{name}: {MPI_RANKS[name]} ranks, {status(name)}, "
+              f"{time.perf_counter() - t:.0f} s wall", file=sys.stderr)
+        return
     sim = refdem.Simulation(case, out_dir=OUT / name, progress=not quiet, overwrite=True)
     result = sim.run()
     print(f"{name}: {sim.n} particles, {result.steps} steps, t = {result.time:.3f} s, "
@@ -137,6 +155,57 @@ def table2_rows():
     return rows
 
 
+# the paper's Table 4 RAI (percent) on its 1,536 bed
+PAPER_TABLE4 = {"bagi": 0.028, "weber": 5.2, "drescher": 94.7}
+
+
+def table4():
+    import stressgrid as sg
+
+    if status("table2-1536") == "not run":
+        return
+    table = sg.compare(sg.read(OUT / "table2-1536" / "final.h5"))
+    print("\nTable 4 (the 1,536 bed, every formula; Pa and percent)")
+    print("| formula | s_xx | s_yy | s_zz | s_xz | s_zx | RAI % (paper) |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for f, r in table.iterrows():
+        paper = PAPER_TABLE4.get(f, "–")
+        print(f"| {f} | {r['s_xx']:.1f} | {r['s_yy']:.1f} | {r['s_zz']:.1f} | {r['s_xz']:.2f} | "
+              f"{r['s_zx']:.2f} | {100 * r['rai']:.3g} ({paper}) |")
+
+
+def table6():
+    """The per-grid Bagi tensors of the MPI run's 3 x 3 x 4 grid at rest: the central and an
+    edge column, top to bottom, the RAI of every grid, and whether s_zz grows with depth."""
+    import numpy as np
+    import pandas as pd
+
+    name = "table6-7200"
+    if status(name) == "not run":
+        return
+    g = pd.read_csv(OUT / name / "grid_stress.csv")
+    g = g[g["step"] == g["step"].max()]
+    info = dict(line.split(maxsplit=1) for line in (OUT / name / "run.txt").read_text()
+                .splitlines())
+    print(f"\nTable 6 (7,200 spheres, 3 x 3 x 4 grid computed while running on "
+          f"{info.get('ranks', '?')} ranks; {status(name)} after {float(info['time']):.3f} s "
+          f"simulated, {float(info['wall_seconds']):.0f} s wall)")
+    print("| grid | column | s_xx | s_yy | s_zz | s_xy | s_xz | s_yz | RAI % |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    labels = {3: "top", 2: "mid-top", 1: "mid-bottom", 0: "bottom"}
+    for col, (ix, iy) in (("central", (1, 1)), ("edge", (0, 1))):
+        c = g[(g["ix"] == ix) & (g["iy"] == iy)].sort_values("iz", ascending=False)
+        for _, r in c.iterrows():
+            print(f"| {labels[int(r['iz'])]} | {col} | {r['s_xx']:.1f} | {r['s_yy']:.1f} | "
+                  f"{r['s_zz']:.1f} | {r['s_xy']:.2f} | {r['s_xz']:.2f} | {r['s_yz']:.2f} | "
+                  f"{100 * r['rai']:.2e} |")
+    worst = g["rai"].max()
+    grows = all(np.all(np.diff(c.sort_values("iz")["s_zz"].to_numpy()) > 0)
+                for _, c in g.groupby(["ix", "iy"]))
+    print(f"\nlargest RAI over the 36 grids: {100 * worst:.2e} %; s_zz grows with depth in every "
+          f"column: {grows}")
+
+
 def report():
     import pandas as pd
 
@@ -156,6 +225,8 @@ def report():
               f"{r['bagi_rai_pct']:.1e} ({r['paper_bagi_rai_pct']:.1e}) | "
               f"{r['drescher_rai_pct']:.1f} | {r['bagi_szz']:.1f} | {r['simulated_s']:.3f} s | "
               f"{r['wall_s']:.0f} s |")
+    table4()
+    table6()
 
 
 def main(argv=None):
