@@ -4,6 +4,7 @@
     .venv/bin/python examples/paper/study.py run table2          # every case of a table
     .venv/bin/python examples/paper/study.py run table2-68       # one case
     .venv/bin/python examples/paper/study.py report              # the tables, from what has run
+    .venv/bin/python examples/paper/study.py figures             # Figs. 10, 12-15 (7,200 bed)
 
 Runs are resumable: a case whose ``final.h5`` exists and whose ``run.txt`` says it ended at
 rest is not run again (``--force`` reruns it). Outputs go under ``out/paper/<case>/`` (ignored by
@@ -229,6 +230,32 @@ def report():
     table6()
 
 
+FIGURES = ROOT / "docs" / "figures"
+
+
+def figures():
+    """Figs. 10 and 12-15 for the 7,200 bed, through stressgrid's CLI, into docs/figures."""
+    import subprocess
+
+    name = "table6-7200"
+    if status(name) == "not run":
+        print(f"{name} has not run")
+        return
+    sgcli = str(Path(sys.executable).with_name("stressgrid"))
+    final = str(OUT / name / "final.h5")
+    FIGURES.mkdir(parents=True, exist_ok=True)
+    jobs = [("fig10_szz_3x3x4_y.png", ["--shape", "3x3x4", "--slice", "y"]),
+            ("fig12_szz_9x9x12_y_contour.png", ["--shape", "9x9x12", "--slice", "y"]),
+            ("fig13_szz_9x9x12_y_zebra.png", ["--shape", "9x9x12", "--slice", "y", "--style",
+                                               "zebra"]),
+            ("fig14_szz_9x9x12_z.png", ["--shape", "9x9x12", "--slice", "z"]),
+            ("fig15_szz_9x9x12_isosurface.png", ["--shape", "9x9x12", "--isosurface", "-600"])]
+    for png, args in jobs:
+        subprocess.run([sgcli, "plot", final, "--component", "zz", *args, "-o",
+                        str(FIGURES / png), "--force"], check=True)
+        print(f"wrote docs/figures/{png}")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -238,6 +265,7 @@ def main(argv=None):
     p.add_argument("--force", action="store_true")
     p.add_argument("--quiet", action="store_true")
     sub.add_parser("report")
+    sub.add_parser("figures", help="Figs. 10 and 12-15 of the 7,200 bed into docs/figures")
     a = ap.parse_args(argv)
     all_cases = cases()
     if a.cmd == "list":
@@ -249,6 +277,8 @@ def main(argv=None):
             ap.error(f"no case matches {a.names}; see 'list'")
         for name in chosen:
             run_case(name, all_cases[name], force=a.force, quiet=a.quiet)
+    elif a.cmd == "figures":
+        figures()
     else:
         report()
 
