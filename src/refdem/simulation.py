@@ -49,9 +49,6 @@ class RunResult:
     out_dir: Path | None
 
 
-# columns of a migrating particle's row (see Simulation._owned_rows)
-_ROW_W = 1 + 3 + 3 * 3 + 18
-_GHOST_W = 13
 
 
 class Simulation:
@@ -910,9 +907,9 @@ class Simulation:
         for name in ("whist", "hist_n", "hist_gid", "hist_s") + extra:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
         self.nown = int(keep.sum())
-        self._cap_list_clear()
+        self._forget_list()
 
-    def _cap_list_clear(self):
+    def _forget_list(self):
         """Forget the pair list (its indices refer to removed particles)."""
         self.row_start = np.zeros(len(self.gid) + 1, np.int64)
         self.nb_j = self._nb_j[:0]

@@ -28,9 +28,9 @@ import math
 from .._numba import njit
 from ..physics.ellipsoid import pair_geometry, rotation, shape_matrix, wall_geometry
 from ..physics.hertz_mindlin import contact
-from .spheres import (C_CROSS, C_PAIRS, C_PARTICLE, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC,
-                      NOT_FINITE, OK, P_DT, P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU,
-                      P_MU_W, P_RSTAR, P_RT, P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, weights)
+from .spheres import (C_CROSS, C_PAIRS, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, OK, P_DT,
+                      P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU, P_MU_W, P_RSTAR, P_RT,
+                      P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, check_finite, weights)
 
 
 @njit
@@ -351,13 +351,7 @@ def force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row
                 nb_s, F, T, prm, energy, record, rec_a, rec_b, rec_c, rec_f, counts, stats)
     wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, walls_n, F, T, prm,
                 energy, record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts)
-    for i in range(nown):
-        for a in range(3):
-            if not (math.isfinite(F[i, a]) and math.isfinite(T[i, a])):
-                counts[C_STATUS] = NOT_FINITE
-                counts[C_PARTICLE] = i
-                return
-    counts[C_STATUS] = OK
+    check_finite(F, T, nown, counts)
 
 
 @njit

@@ -442,6 +442,19 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T
 
 
 @njit
+def check_finite(F, T, nown, counts):
+    """Status OK, or NOT_FINITE naming the first owned particle with a non-finite force or
+    torque."""
+    for i in range(nown):
+        for a in range(3):
+            if not (math.isfinite(F[i, a]) and math.isfinite(T[i, a])):
+                counts[C_STATUS] = NOT_FINITE
+                counts[C_PARTICLE] = i
+                return
+    counts[C_STATUS] = OK
+
+
+@njit
 def force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
                walls_p, walls_n, F, T, prm, energy, record, rec_a, rec_b, rec_c, rec_f, rec_w_i,
                rec_w_k, rec_w_c, rec_w_f, counts):
@@ -451,13 +464,7 @@ def force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s
                 energy, record, rec_a, rec_b, rec_c, rec_f, counts)
     wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T, prm, energy,
                 record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts)
-    for i in range(nown):
-        for a in range(3):
-            if not (math.isfinite(F[i, a]) and math.isfinite(T[i, a])):
-                counts[C_STATUS] = NOT_FINITE
-                counts[C_PARTICLE] = i
-                return
-    counts[C_STATUS] = OK
+    check_finite(F, T, nown, counts)
 
 
 @_plain_njit(cache=True)
