@@ -2,13 +2,17 @@
 
 Run by hand:  .venv/bin/python bench/bench_refdem.py [--n 10000] [--steps 10000] [--liggghts]
 
-The bed: spheres of 1.5 mm on a simple cubic lattice with a 1e-4 relative overlap between
-neighbours (about 5.6 contacts per particle, like a settled bed), the paper's material
-(E = 4.5e10 Pa, nu = 0.25, rho = 2650, mu = 0.5, xi = 0.55), five walls, gravity, dt = 5e-7 s.
-refdem runs it after a warm-up (compilation excluded); with --liggghts the same positions are
-written as a data file and LIGGGHTS 3.8 (Debian's `liggghts`) runs the same steps with the
-closest model (hertz, tangential history, restitution matching xi, mesh-free primitive walls).
-Also reports refdem's cost per particle-step at 1k, 10k and 50k particles (O(N)).
+The bed (``--bed settled``, the default): n spheres of 1.5 mm deposited by refdem from a lattice
+into an open box of 15 x 15 diameters until rest (the issue's rest test, at most 1 s), the paper's
+material (E = 4.5e10 Pa, nu = 0.25, rho = 2650, mu = 0.5, xi = 0.55), five walls, gravity,
+dt = 5e-7 s. The settled positions are kept in out/bench/settled_<n>.h5 (made once: about 20
+minutes for 10,000 spheres on one core). ``--bed lattice``: a simple cubic lattice with a 1e-4
+relative overlap between neighbours (the earlier benchmark). Both engines start from the same
+positions at rest without contact history: refdem after a warm-up (compilation excluded);
+with --liggghts the positions are written as a data file and LIGGGHTS 3.8 (Debian's `liggghts`)
+runs the same steps with the closest model (hertz, tangential history, restitution matching xi,
+mesh-free primitive walls). Also reports refdem's cost per particle-step at 1k, 10k and 50k
+particles (O(N), lattice beds).
 """
 
 from __future__ import annotations
@@ -41,8 +45,47 @@ def packed(n):
     return x, hi
 
 
-def make(n, dt=5e-7):
-    x, hi = packed(n)
+ROOT = Path(__file__).resolve().parents[1]
+SETTLED = {}
+
+
+def settled(n):
+    """Positions of n spheres settled by refdem (cached under out/bench/), and the box top."""
+    import stressgrid as sg
+
+    path = ROOT / "out" / "bench" / f"settled_{n}.h5"
+    if not path.exists():
+        side = 15 * 2 * R
+        per = int((side - 2.04 * R) // (2.04 * R)) + 1
+        height = (math.ceil(n / per ** 2) + 1) * 2.04 * R + 0.002
+        case = {"material": MATERIAL,
+                "particles": {"count": n, "radius": R, "seed": 11, "placement": "lattice",
+                              "region": {"lo": [0.0, 0.0, 0.0], "hi": [side, side, height]}},
+                "container": {"lo": [0.0, 0.0, 0.0], "hi": [side, side, height],
+                              "walls": ["x-", "x+", "y-", "y+", "z-"]},
+                "run": {"dt": 5e-7, "until_rest": True, "max_time": 1.0, "check_every": 2000},
+                "output": {"frames": False, "checkpoint_every": 200000}}
+        out = path.parent / f"settle_{n}"
+        print(f"settling {n} spheres once (cached in {path})")
+        sim = refdem.Simulation.from_config(case, out_dir=out, overwrite=True)
+        result = sim.run()
+        print(f"settled: {result.steps} steps, t = {result.time:.3f} s, at rest: "
+              f"{result.at_rest}")
+        (out / "final.h5").rename(path)
+    snap = sg.read(path)
+    order = np.argsort(snap.ids)
+    x = np.ascontiguousarray(snap.x[order])
+    side = 15 * 2 * R
+    return x, [side, side, float(x[:, 2].max()) + 4 * R]
+
+
+def make(n, dt=5e-7, bed="lattice"):
+    if bed == "settled":
+        if n not in SETTLED:
+            SETTLED[n] = settled(n)
+        x, hi = SETTLED[n]
+    else:
+        x, hi = packed(n)
     lo = [0.0, 0.0, 0.0]
     # the lattice touches the walls exactly (no initial wall overlap)
     sim = refdem.Simulation.from_state(
@@ -52,10 +95,10 @@ def make(n, dt=5e-7):
     return sim
 
 
-def time_refdem(n, steps):
+def time_refdem(n, steps, bed="lattice"):
     warm = make(200)
     warm.advance(10)
-    sim = make(n)
+    sim = make(n, bed=bed)
     sim.advance(100)                 # let the contacts form
     t = time.perf_counter()
     sim.advance(steps)
@@ -95,7 +138,7 @@ run {steps}
 """
 
 
-def time_liggghts(sim, steps):
+def time_liggghts(sim, steps, bed="lattice"):
     exe = shutil.which("liggghts")
     if exe is None:
         return None
@@ -104,7 +147,7 @@ def time_liggghts(sim, steps):
     e = math.exp(-math.pi * b / math.sqrt(1 - b * b))
     with tempfile.TemporaryDirectory() as d:
         data = Path(d) / "bed.data"
-        fresh = make(sim.n)
+        fresh = make(sim.n, bed=bed)
         fresh.write_data_file(data)
         deck = Path(d) / "in.bench"
         deck.write_text(DECK.format(data=data, skin=0.2 * R, E=MATERIAL["youngs_modulus"],
@@ -130,21 +173,33 @@ def main():
     ap.add_argument("--liggghts", action="store_true")
     ap.add_argument("--scaling", action="store_true")
     ap.add_argument("--repeat", type=int, default=3, help="best of this many runs each")
+    ap.add_argument("--bed", choices=("settled", "lattice"), default="settled")
     args = ap.parse_args()
-    runs = [time_refdem(args.n, args.steps) for _ in range(args.repeat)]
+    if args.bed == "settled":
+        SETTLED[args.n] = settled(args.n)
+    runs, results = [], []
+    for _ in range(args.repeat):           # alternate the engines: the VM's speed drifts
+        runs.append(time_refdem(args.n, args.steps, args.bed))
+        if args.liggghts:
+            results.append(time_liggghts(runs[-1][0], args.steps, args.bed))
     sim, dt, contacts = min(runs, key=lambda r: r[1])
     rate = sim.n * args.steps / dt
-    print(f"refdem: {sim.n} spheres, {contacts / sim.n:.2f} contacts per particle, "
+    print(f"refdem ({args.bed} bed): {sim.n} spheres, {contacts / sim.n:.2f} contacts per particle, "
           f"{args.steps} steps in {dt:.2f} s = {rate:.3g} particle-steps/s (best of "
           f"{args.repeat}; all: {', '.join(f'{sim.n * args.steps / r[1]:.3g}' for r in runs)})")
     if args.liggghts:
-        results = [time_liggghts(sim, args.steps) for _ in range(args.repeat)]
         results = [r for r in results if r is not None]
         if results:
             loop, total = min(results)
             lrate = sim.n * args.steps / loop
             print(f"LIGGGHTS 3.8: {args.steps} steps in {loop:.2f} s (loop time) = "
-                  f"{lrate:.3g} particle-steps/s; refdem / LIGGGHTS = {rate / lrate:.2f}")
+                  f"{lrate:.3g} particle-steps/s (best of {len(results)}; all: "
+                  f"{', '.join(f'{sim.n * args.steps / r[0]:.3g}' for r in results)}); "
+                  f"refdem / LIGGGHTS = {rate / lrate:.2f}")
+            pairs = [sim.n * args.steps / r[1] / (sim.n * args.steps / q[0])
+                     for r, q in zip(runs, results)]
+            print(f"  run by run (refdem / LIGGGHTS, alternated): "
+                  f"{', '.join(f'{x:.2f}' for x in pairs)}")
     if args.scaling:
         for n in (1000, 10_000, 50_000):
             s, t, _ = time_refdem(n, max(200, 2_000_000 // n))

@@ -36,123 +36,348 @@ PAPER_TABLE2 = {68: (15.1, 8.03e-05), 153: (2.2, 2.33e-03), 600: (2.2, 5.29e-05)
                 1176: (1.1, 1.74e-05), 1536: (5.2, 2.71e-02), 2400: (4.0, 2.94e-04),
                 3456: (1.7, 2.07e-03)}
 
-SPHERES = """
-[material]
-youngs_modulus = 4.5e10
-poisson_ratio = 0.25
-density = 2650.0
-friction = 0.5
-wall_friction = 0.5
-damping_ratio = 0.55
 
-[particles]
-count = {n}
-radius = 0.0015
-seed = 7
-placement = "lattice"
-region = {{ lo = [0.0, 0.0, 0.0], hi = [{side}, {side}, {height}] }}
-
-[container]
-lo = [0.0, 0.0, 0.0]
-hi = [{side}, {side}, {height}]
-walls = ["x-", "x+", "y-", "y+", "z-"]
-
-[run]
-dt = 5e-7
-until_rest = true
-rest_speed = 1e-4
-rest_force = 1e-3
-max_time = 2.0
-check_every = 2000
-
-[output]
-frames = false
-
-[grid]
-shape = [1, 1, 1]
-"""
+def toml(tables):
+    """TOML text of {table: {key: value}} (scalars, lists and inline tables)."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        return repr(v)
+    return "".join(f"[{t}]\n" + "".join(f"{k} = {value(v)}\n" for k, v in kv.items()) + "\n"
+                   for t, kv in tables.items())
 
 
-def table2_case(n):
-    """The case text of the Table 2 bed of n spheres."""
-    d = 0.003
+PAPER_E, PAPER_DT = 4.5e10, 5e-7       # Table 1's stiffness and our dt at it (0.25 T_Rayleigh)
+SOFT_E = 1e7                           # the reduced stiffness (see docs/reproduction.md)
+
+
+def bed(n, side, *, radius=0.0015, E=PAPER_E, dt=PAPER_DT, friction=0.5, wall_friction=0.5,
+        lift=0.0, shape="sphere", aspect=None, rolling=0.0, column=None, max_time=2.0,
+        every=0, grid=(1, 1, 1), seed=7, height=None):
+    """A deposition case: n particles on a jittered lattice, dropped into an open-top box of
+    base ``side`` (x, y) until rest. ``column`` = (x0, x1) starts the particles in a narrower
+    column of the box (the collapse). ``radius`` is a value or a [min, max] range (the largest
+    semi-axis for ellipsoids)."""
+    sx, sy = side
+    rx0, rx1 = column if column is not None else (0.0, sx)
+    rmax = max(radius) if isinstance(radius, (list, tuple)) else radius
+    spacing = 2.04 * rmax
+    per = [int((w - spacing) // spacing) + 1 for w in (rx1 - rx0, sy)]
+    if height is None:
+        height = (math.ceil(n / (per[0] * per[1])) + 1) * spacing + 0.002
+    particles = {"count": n, "radius": list(radius) if isinstance(radius, tuple) else radius,
+                 "seed": seed, "placement": "lattice",
+                 "region": {"lo": [rx0, 0.0, 0.0], "hi": [rx1, sy, round(height, 6)]}}
+    if lift:
+        particles["lift"] = lift
+    if shape != "sphere":
+        particles.update(shape=shape, aspect=list(aspect))
+    material = {"youngs_modulus": E, "poisson_ratio": 0.25, "density": 2650.0,
+                "friction": friction, "wall_friction": wall_friction, "damping_ratio": 0.55}
+    if rolling:
+        material["rolling_damping"] = rolling
+    output = {"frames": every > 0}
+    if every:
+        output["every"] = every
+    output["checkpoint_every"] = max(int(0.1 / dt), 1)
+    return toml({
+        "material": material, "particles": particles,
+        "container": {"lo": [0.0, 0.0, 0.0], "hi": [sx, sy, round(height + lift, 6)],
+                      "walls": ["x-", "x+", "y-", "y+", "z-"]},
+        "run": {"dt": dt, "until_rest": True, "rest_speed": 1e-4, "rest_force": 1e-3,
+                "max_time": max_time, "check_every": 2000},
+        "output": output, "grid": {"shape": list(grid)}})
+
+
+def table2_case(n, E=PAPER_E, dt=PAPER_DT, **kw):
+    """The case text of the Table 2 bed of n spheres (the 1,536 one in the paper's 3 x 3 x 12 cm
+    box; the lattice fills it from the floor up)."""
     if n == 1536:
-        side, height = 0.03, 0.12
-    else:
-        side = max(3, round(10 * math.sqrt(n / 1536))) * d     # 10 diameters for 1,536
-        per_layer = int((side - 2.04 * 0.0015) // (2.04 * 0.0015)) + 1
-        layers = math.ceil(n / per_layer ** 2)
-        height = (layers + 1) * 2.04 * 0.0015 + 0.002
-    return SPHERES.format(n=n, side=f"{side:.6g}", height=f"{height:.6g}")
+        return bed(n, (0.03, 0.03), E=E, dt=dt, height=0.12, **kw)
+    side = round(max(3, round(10 * math.sqrt(n / 1536))) * 0.003, 6)
+    return bed(n, (side, side), E=E, dt=dt, **kw)
+
+
+# Table 3: polydisperse ellipsoids (semi-axes a in 1.0-2.5 mm, b = 0.8 a, c = 0.6 a: the paper's
+# "ellipsoid-1"), at the reduced stiffness, with the rolling damping ellipsoids need to come to
+# rest (docs/refdem.md); base side grows as sqrt(N) from 3 cm for 500
+TABLE3 = (70, 180, 480, 1070)
+SOFT_DT = 1e-5                         # 0.19 of the smallest Rayleigh time at SOFT_E
+
+
+def table3_case(n, E=SOFT_E, dt=SOFT_DT, max_time=3.0):
+    side = round(max(0.012, 0.03 * math.sqrt(n / 500)), 4)
+    return bed(n, (side, side), radius=(0.001, 0.0025), shape="ellipsoid", aspect=(0.8, 0.6),
+               rolling=0.02, E=E, dt=dt, max_time=max_time)
+
+
+# Section 9's shapes: sphere (1:1:1), ellipsoid-1 (1:0.8:0.6), -2 (1:0.8:0.4), -3 (1:0.6:0.4),
+# largest semi-axis 2 mm, 1,000 particles in a 4 x 4 cm box, the reduced stiffness
+SHAPES = {"sphere": None, "e1": (0.8, 0.6), "e2": (0.8, 0.4), "e3": (0.6, 0.4)}
+DOME_GRID = (3, 3, 6)
+
+
+def shape_case(kind):
+    aspect = SHAPES[kind]
+    kw = dict(shape="ellipsoid", aspect=aspect, rolling=0.02) if aspect else {}
+    return bed(1000, (0.04, 0.04), radius=0.002, E=SOFT_E, dt=SOFT_DT, max_time=3.0,
+               grid=DOME_GRID, **kw)
+
+
+def cases():
+    out = {f"table2-{n}": table2_case(n) for n in TABLE2}
+    out.update({f"table3-{n}": table3_case(n) for n in TABLE3})
+    # one ellipsoid bed at the paper's stiffness: the reduction does not change the conclusion
+    out["table3-70-stiff"] = table3_case(70, E=PAPER_E, dt=2e-7, max_time=1.5)
+    # Table 6 / Fig. 10 / Figs. 17-18: the paper's 7,200-sphere deposition with its 3 x 3 x 4
+    # compute grid, under MPI, a frame every 0.01 s
+    out["table6-7200"] = (ROOT / "examples" / "deposit_7200.toml").read_text()
+    # Section 9, at the reduced stiffness; soft-1536 is Table 2's 1,536 bed at SOFT_E and the
+    # base the lift and friction cases are set beside
+    soft = dict(E=SOFT_E, dt=SOFT_DT, grid=DOME_GRID)
+    out["soft-1536"] = table2_case(1536, **soft)
+    out["sec9-lift"] = table2_case(1536, lift=0.05, **soft)
+    out["sec9-no-wall-friction"] = table2_case(1536, wall_friction=0.0, **soft)
+    out["sec9-frictionless"] = table2_case(1536, friction=0.0, wall_friction=0.0, **soft)
+    out.update({f"sec9-shape-{k}": shape_case(k) for k in SHAPES})
+    # Figs. 17-18: pluviation: 3,000 spheres at random in a tall column (solid fraction about
+    # 0.1, up to 0.5 m) rain into the 3 x 3 cm box, so the packed layer grows as they land;
+    # E = 1e9 Pa keeps the impact overlaps (about 3 m/s) near 3 % of the radius; a frame
+    # every 0.01 s
+    out["fig17-pluviation"] = toml({
+        "material": {"youngs_modulus": 1e9, "poisson_ratio": 0.25, "density": 2650.0,
+                     "friction": 0.5, "wall_friction": 0.5, "damping_ratio": 0.55},
+        "particles": {"count": 3000, "radius": 0.0015, "seed": 7, "placement": "random",
+                      "region": {"lo": [0.0, 0.0, 0.02], "hi": [0.03, 0.03, 0.5]}},
+        "container": {"lo": [0.0, 0.0, 0.0], "hi": [0.03, 0.03, 0.5],
+                      "walls": ["x-", "x+", "y-", "y+", "z-"]},
+        "run": {"dt": 2e-6, "until_rest": True, "rest_speed": 1e-4, "rest_force": 1e-3,
+                "max_time": 1.5, "check_every": 2000},
+        "output": {"every": 5000, "checkpoint_every": 50000}, "grid": {"shape": [3, 3, 6]}})
+    # Section 8.2: constrained collapse: 3,072 spheres from a 3 cm column in the middle of a
+    # 12 cm wide box, a frame every 0.02 s
+    out["sec8-collapse"] = bed(3072, (0.12, 0.03), column=(0.045, 0.075), E=SOFT_E, dt=SOFT_DT,
+                               max_time=2.0, every=2000, grid=(5, 1, 6))
+    return out
 
 
 # cases run under MPI on this many ranks (stress computed while running, per rank, reduced)
 MPI_RANKS = {"table6-7200": 2}
 
 
-def cases():
-    out = {f"table2-{n}": table2_case(n) for n in TABLE2}
-    # Table 6 / Fig. 10: the paper's 7,200-sphere deposition with its 3 x 3 x 4 compute grid
-    out["table6-7200"] = (ROOT / "examples" / "deposit_7200.toml").read_text()
-    return out
+def info_of(name):
+    run = OUT / name / "run.txt"
+    return dict(line.split(maxsplit=1) for line in run.read_text().splitlines()) \
+        if run.exists() else {}
 
 
 def status(name):
-    run = OUT / name / "run.txt"
-    if not (OUT / name / "final.h5").exists() or not run.exists():
-        return "not run"
-    info = dict(line.split(maxsplit=1) for line in run.read_text().splitlines())
-    return "at rest" if info.get("at_rest") == "True" else "ran, not at rest"
+    if not (OUT / name / "final.h5").exists() or not (OUT / name / "run.txt").exists():
+        return "stopped (resumable)" if (OUT / name / "checkpoint.h5").exists() else "not run"
+    return "at rest" if info_of(name).get("at_rest") == "True" else "ran, not at rest"
 
 
 def run_case(name, text, force=False, quiet=False):
+    """Run one case, or continue it from its checkpoint when an earlier run was stopped. A
+    finished case (at rest, or at its max_time) is not rerun without ``force``."""
     import refdem
 
-    if status(name) == "at rest" and not force:
-        print(f"{name}: done already (at rest); skipped", file=sys.stderr)
+    st = status(name)
+    if st in ("at rest", "ran, not at rest") and not force:
+        print(f"{name}: done already ({st}); skipped", file=sys.stderr)
         return
     case = refdem.config.from_dict(tomllib.loads(text), source=f"{name}.toml")
-    (OUT / name).mkdir(parents=True, exist_ok=True)
-    (OUT / name / "case.toml").write_text(text)
+    d = OUT / name
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "case.toml").write_text(text)
+    restart = d / "checkpoint.h5" if st == "stopped (resumable)" and not force else None
+    if restart is not None:
+        # keep the stopped run's files: the restart writes its own
+        for f in ("frames.h5", "checkpoint.h5"):
+            if (d / f).exists():
+                (d / f).rename(d / f"{f[:-3]}.before_restart.h5")
+        restart = d / "checkpoint.before_restart.h5"
+        print(f"{name}: continuing from its checkpoint", file=sys.stderr)
     t = time.perf_counter()
     if name in MPI_RANKS:
         import subprocess
 
         mpiexec = Path(sys.executable).with_name("mpiexec")
         cmd = [str(mpiexec), "-n", str(MPI_RANKS[name]), sys.executable, "-m", "mpi4py", "-m",
-               "refdem", "run", str(OUT / name / "case.toml"), "--out", str(OUT / name),
-               "--force"] + (["--quiet"] if quiet else [])
+               "refdem", "run", str(d / "case.toml"), "--out", str(d), "--force"] + \
+            (["--quiet"] if quiet else []) + (["--restart", str(restart)] if restart else [])
         subprocess.run(cmd, check=True)
         print(f"{name}: {MPI_RANKS[name]} ranks, {status(name)}, "
               f"{time.perf_counter() - t:.0f} s wall", file=sys.stderr)
         return
-    sim = refdem.Simulation(case, out_dir=OUT / name, progress=not quiet, overwrite=True)
+    if restart is not None:
+        sim = refdem.Simulation.from_checkpoint(restart, case, out_dir=d, progress=not quiet,
+                                                overwrite=True)
+    else:
+        sim = refdem.Simulation(case, out_dir=d, progress=not quiet, overwrite=True)
     result = sim.run()
     print(f"{name}: {sim.n} particles, {result.steps} steps, t = {result.time:.3f} s, "
           f"{'at rest' if result.at_rest else 'NOT at rest'}, {time.perf_counter() - t:.0f} s "
           f"wall", file=sys.stderr)
 
 
-def table2_rows():
+def finished(name):
+    return status(name) in ("at rest", "ran, not at rest")
+
+
+def run_times(name):
+    info = info_of(name)
+    return float(info["time"]), float(info["wall_seconds"])
+
+
+def rai_rows(names_sizes, paper):
+    """Whole-bed Weber, Bagi and Drescher RAI of finished beds (Tables 2 and 3)."""
     import stressgrid as sg
 
     rows = []
-    for n in TABLE2:
-        name = f"table2-{n}"
-        if status(name) == "not run":
+    for name, n in names_sizes:
+        if not finished(name):
             continue
         snap = sg.read(OUT / name / "final.h5")
         table = sg.compare(snap, formulas=["weber", "bagi", "drescher"])
-        info = dict(line.split(maxsplit=1) for line in
-                    (OUT / name / "run.txt").read_text().splitlines())
-        rows.append({"particles": n, "status": status(name),
-                     "simulated_s": float(info["time"]), "wall_s": float(info["wall_seconds"]),
+        sim_s, wall_s = run_times(name)
+        rows.append({"case": name, "particles": n, "status": status(name),
+                     "simulated_s": sim_s, "wall_s": wall_s,
                      "weber_rai_pct": 100 * table.loc["weber", "rai"],
                      "bagi_rai_pct": 100 * table.loc["bagi", "rai"],
                      "drescher_rai_pct": 100 * table.loc["drescher", "rai"],
                      "bagi_szz": table.loc["bagi", "s_zz"], "weber_szz": table.loc["weber", "s_zz"],
-                     "paper_weber_rai_pct": PAPER_TABLE2[n][0],
-                     "paper_bagi_rai_pct": PAPER_TABLE2[n][1]})
+                     "paper_weber_rai_pct": paper[n][0] if n in paper else float("nan"),
+                     "paper_bagi_rai_pct": paper[n][1] if n in paper else float("nan")})
+    return rows
+
+
+def table2_rows():
+    return rai_rows([(f"table2-{n}", n) for n in TABLE2], PAPER_TABLE2)
+
+
+# the paper's Table 3 RAI (percent): Weber, Bagi, by its assemblies' sizes
+PAPER_TABLE3 = {70: (3.9, 0.28), 180: (30.0, 2.47e-3), 480: (20.3, 3.29e-3),
+                1070: (6.3, 9.05e-3)}
+
+
+def table3_rows():
+    return rai_rows([(f"table3-{n}", n) for n in TABLE3] + [("table3-70-stiff", 70)],
+                    PAPER_TABLE3)
+
+
+def print_rai_table(title, rows):
+    print(title)
+    print("| case | particles | Weber RAI % (paper) | Bagi RAI % (paper) | Drescher RAI % | "
+          "Bagi s_zz Pa | state | settled after | run time |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        print(f"| {r['case']} | {r['particles']:,} | {r['weber_rai_pct']:.2f} "
+              f"({r['paper_weber_rai_pct']:.3g}) | {r['bagi_rai_pct']:.1e} "
+              f"({r['paper_bagi_rai_pct']:.1e}) | {r['drescher_rai_pct']:.1f} | "
+              f"{r['bagi_szz']:.1f} | {r['status']} | {r['simulated_s']:.3f} s | "
+              f"{r['wall_s']:.0f} s |")
+
+
+def column_tops(snap, lo, hi, shape):
+    """The top (highest particle top) of each grid column, (nx, ny)."""
+    import numpy as np
+
+    nx, ny = shape[0], shape[1]
+    ix = np.clip(((snap.x[:, 0] - lo[0]) / (hi[0] - lo[0]) * nx).astype(int), 0, nx - 1)
+    iy = np.clip(((snap.x[:, 1] - lo[1]) / (hi[1] - lo[1]) * ny).astype(int), 0, ny - 1)
+    top = np.full((nx, ny), lo[2])
+    np.maximum.at(top, (ix, iy), snap.x[:, 2] + snap.semi[:, 0])
+    return top
+
+
+def dome_ratio(snap, shape=DOME_GRID, at=(0.3, 0.4, 0.5, 0.6, 0.7, 0.8)):
+    """The dome measure: sigma_zz of the central column over the mean sigma_zz of the columns
+    at the middle of each side wall, both at the same depth below their own column's top,
+    linearly interpolated between cell centres, averaged over the depths ``at`` times the
+    lowest side column's height. Above 1: a dome (the centre carries more); 1: layers parallel
+    to the surface."""
+    import numpy as np
+
+    import stressgrid as sg
+
+    lo, hi = snap.extent()
+    field = sg.grid_stress(snap, "bagi", shape, bounds=(lo, hi))
+    szz, zc = field.component("zz"), field.centers[..., 2]
+    top = column_tops(snap, lo, hi, shape)
+    nx, ny = shape[0], shape[1]
+    centre = (nx // 2, ny // 2)
+    sides = [(0, ny // 2), (nx - 1, ny // 2)] + ([(nx // 2, 0), (nx // 2, ny - 1)] if ny > 1
+                                                 else [])
+    depth = np.asarray(at) * min(top[c] - lo[2] for c in sides)
+
+    def value(c):
+        d = top[c] - zc[c]
+        keep = (d > 0) & (field.count[c] > 0)
+        order = np.argsort(d[keep])
+        return np.interp(depth, d[keep][order], szz[c][keep][order])
+
+    side = np.mean([value(c) for c in sides], axis=0)
+    return float(np.mean(value(centre) / side))
+
+
+def wall_share(snap):
+    """The share of the bed's weight carried by the side walls (their friction: Janssen)."""
+    import numpy as np
+
+    g = np.asarray(snap.gravity, float)
+    weight = float(np.sum(snap.mass)) * np.linalg.norm(g)
+    up = -g / np.linalg.norm(g)
+    side = np.array([label != "z-" for label in snap.wall_label.tolist()], bool)
+    return float(np.sum(snap.wforce[side] @ up) / weight)
+
+
+def bed_measures(name, shape=DOME_GRID):
+    """Whole-bed Bagi stress (Pa), K0, dome ratio, Bagi RAI, largest overlap / smallest semi-axis."""
+    import numpy as np
+
+    import stressgrid as sg
+
+    snap = sg.read(OUT / name / "final.h5")
+    s = sg.stress(snap, "bagi")
+    over = float("nan")
+    if snap.overlap is not None and len(snap.overlap):
+        over = float(np.max(snap.overlap) / np.min(snap.semi))
+    elif snap.rot is None and len(snap.ci):              # spheres: from the positions
+        gap = np.linalg.norm(snap.x[snap.ci] - snap.x[snap.cj], axis=1)
+        over = float(np.max(snap.semi[snap.ci, 0] + snap.semi[snap.cj, 0] - gap) /
+                     np.min(snap.semi))
+    sim_s, wall_s = run_times(name)
+    return {"case": name, "particles": snap.n_particles, "status": status(name),
+            "s_zz": s[2, 2], "s_yy": s[1, 1], "s_xx": s[0, 0], "k0": float(sg.k0(s)),
+            "dome": dome_ratio(snap, shape), "walls": wall_share(snap), "bagi_rai_pct": 100 * float(sg.rai(s)),
+            "weber_rai_pct": 100 * float(sg.rai(sg.stress(snap, "weber"))),
+            "max_overlap": over, "simulated_s": sim_s, "wall_s": wall_s}
+
+
+def print_measures(title, csv, names, shape=DOME_GRID):
+    import pandas as pd
+
+    rows = [bed_measures(n, shape) for n in names if finished(n)]
+    if not rows:
+        return []
+    print(title)
+    print("| case | particles | s_zz Pa | s_yy Pa | K0 | dome ratio | weight on side walls | "
+          "Bagi RAI % | Weber RAI % | max overlap / r | state | simulated | run time |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for r in rows:
+        print(f"| {r['case']} | {r['particles']:,} | {r['s_zz']:.1f} | {r['s_yy']:.1f} | "
+              f"{r['k0']:.3f} | {r['dome']:.3f} | {100 * r['walls']:.1f} % | "
+              f"{r['bagi_rai_pct']:.1e} | "
+              f"{r['weber_rai_pct']:.2f} | {r['max_overlap']:.2e} | {r['status']} | "
+              f"{r['simulated_s']:.3f} s | {r['wall_s']:.0f} s |")
+    pd.DataFrame(rows).to_csv(OUT / csv, index=False)
     return rows
 
 
@@ -163,7 +388,7 @@ PAPER_TABLE4 = {"bagi": 0.028, "weber": 5.2, "drescher": 94.7}
 def table4():
     import stressgrid as sg
 
-    if status("table2-1536") == "not run":
+    if not finished("table2-1536"):
         return
     table = sg.compare(sg.read(OUT / "table2-1536" / "final.h5"))
     print("\nTable 4 (the 1,536 bed, every formula; Pa and percent)")
@@ -182,12 +407,11 @@ def table6():
     import pandas as pd
 
     name = "table6-7200"
-    if status(name) == "not run":
+    if not finished(name):
         return
     g = pd.read_csv(OUT / name / "grid_stress.csv")
     g = g[g["step"] == g["step"].max()]
-    info = dict(line.split(maxsplit=1) for line in (OUT / name / "run.txt").read_text()
-                .splitlines())
+    info = info_of(name)
     print(f"\nTable 6 (7,200 spheres, 3 x 3 x 4 grid computed while running on "
           f"{info.get('ranks', '?')} ranks; {status(name)} after {float(info['time']):.3f} s "
           f"simulated, {float(info['wall_seconds']):.0f} s wall)")
@@ -207,53 +431,223 @@ def table6():
           f"column: {grows}")
 
 
+# Table 7: the paper's grids on its 7k bed, and its 50k bed's coarser-to-finer set
+SWEEP_7K = ((1, 1, 1), (3, 3, 3), (5, 5, 5))
+SWEEP_FINE = ((3, 3, 5), (5, 5, 7), (7, 7, 13))
+
+
+def table7():
+    """The stress of the central grid for each grid shape (the paper's Table 7), on the 7,200
+    bed, from the final state; and the additive check (cells' volume mean = whole bed)."""
+    import stressgrid as sg
+
+    name = "table6-7200"
+    if not finished(name):
+        return None
+    snap = sg.read(OUT / name / "final.h5")
+    t = sg.sweep(snap, "bagi", SWEEP_7K + SWEEP_FINE)
+    t.to_csv(OUT / "table7.csv", index=False)
+    print(f"\nTable 7 (7,200 bed, {status(name)}, Bagi, the grid cell holding the bed's centre; Pa)")
+    print("| grid | cell size mm | particles in cell | s_xx | s_yy | s_zz | s_xz | s_yz | "
+          "RAI % | cells' mean vs whole bed |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for _, r in t.iterrows():
+        print(f"| {r['shape']} | {1e3 * r['cell_dx']:.1f} x {1e3 * r['cell_dy']:.1f} x "
+              f"{1e3 * r['cell_dz']:.1f} | {r['count']} | {r['s_xx']:.1f} | {r['s_yy']:.1f} | "
+              f"{r['s_zz']:.1f} | {r['s_xz']:.2f} | {r['s_yz']:.2f} | {100 * r['rai']:.1e} | "
+              f"{r['whole_region_check']:.1e} |")
+    return t
+
+
+PLUVIATION = "fig17-pluviation"
+PLUV_TOP = 0.15          # m: the grids of Figs. 17-18 span the box's footprint up to here
+
+
+def pluviation(every=1):
+    """sigma_zz during pluviation, from the frames of its case (Figs. 17-18): for each frame the
+    horizontally averaged sigma_zz profile over the box (1 x 1 x 30 cells up to PLUV_TOP), the height of
+    its largest compression and the top of the packed layer (the 99th percentile of the heights
+    of particles slower than 0.05 m/s). Writes out/paper/pluviation.csv."""
+    import numpy as np
+    import pandas as pd
+
+    import stressgrid as sg
+
+    name = PLUVIATION
+    path = OUT / name / "frames.h5"
+    if not finished(name):
+        return None
+    case = tomllib.loads((OUT / name / "case.toml").read_text())
+    lo, hi = case["container"]["lo"], case["container"]["hi"][:2] + [PLUV_TOP]
+    rows = []
+    with sg.open(path) as frames:
+        for k, snap in enumerate(frames):
+            if k % every:
+                continue
+            f = sg.grid_stress(snap, "bagi", (1, 1, 30), bounds=(lo, hi))
+            szz = f.component("zz")[0, 0]
+            z = f.centers[0, 0, :, 2]
+            slow = np.linalg.norm(snap.v, axis=1) < 0.05
+            packed = float(np.percentile(snap.x[slow, 2], 99)) if slow.sum() > 20 else 0.0
+            rows.append({"frame": k, "time": float(snap.meta["time"]), "z_max_compression": z[np.argmin(szz)],
+                         "max_compression": -float(szz.min()), "top_packed": packed,
+                         "rms_speed": float(np.sqrt(np.mean(np.sum(snap.v ** 2, axis=1))))})
+    t = pd.DataFrame(rows)
+    t.to_csv(OUT / "pluviation.csv", index=False)
+    return t
+
+
 def report():
     import pandas as pd
 
-    rows = table2_rows()
-    if not rows:
-        print("nothing has run yet")
-        return
-    print("Table 2 (whole bed; RAI in percent; one core)")
-    t = pd.DataFrame(rows)
     OUT.mkdir(parents=True, exist_ok=True)
-    t.to_csv(OUT / "table2.csv", index=False)
-    print("| particles | Weber RAI % (paper) | Bagi RAI % (paper) | Drescher RAI % | "
-          "Bagi s_zz Pa | settled after | run time |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    for r in rows:
-        print(f"| {r['particles']:,} | {r['weber_rai_pct']:.2f} ({r['paper_weber_rai_pct']}) | "
-              f"{r['bagi_rai_pct']:.1e} ({r['paper_bagi_rai_pct']:.1e}) | "
-              f"{r['drescher_rai_pct']:.1f} | {r['bagi_szz']:.1f} | {r['simulated_s']:.3f} s | "
-              f"{r['wall_s']:.0f} s |")
+    rows = table2_rows()
+    if rows:
+        pd.DataFrame(rows).to_csv(OUT / "table2.csv", index=False)
+        print_rai_table("Table 2 (monodisperse spheres, whole bed; RAI in percent; one core)",
+                        rows)
+    rows = table3_rows()
+    if rows:
+        pd.DataFrame(rows).to_csv(OUT / "table3.csv", index=False)
+        print_rai_table("\nTable 3 (polydisperse ellipsoids 1:0.8:0.6, a = 1.0-2.5 mm; "
+                        f"E = {SOFT_E:g} Pa except the -stiff case)", rows)
     table4()
     table6()
+    table7()
+    print()
+    print_measures("Stiffness: the 1,536 bed at E = 4.5e10 and at E = 1e7 Pa", "stiffness.csv",
+                   ["table2-1536", "soft-1536"])
+    print()
+    print_measures("Section 9.1-9.2: lift and friction (1,536 spheres, 3 x 3 cm box, E = 1e7)",
+                   "sec9_lift_friction.csv",
+                   ["soft-1536", "sec9-lift", "sec9-no-wall-friction", "sec9-frictionless"])
+    print()
+    print_measures("Section 9.3: shape (1,000 particles, a = 2 mm, 4 x 4 cm box, E = 1e7)",
+                   "sec9_shape.csv",
+                   [f"sec9-shape-{k}" for k in SHAPES])
+    print()
+    print_measures("Section 8.2: collapse (3,072 spheres from a 3 cm column into a 12 cm box; "
+                   "grid 5 x 1 x 6)", "sec8_collapse.csv", ["sec8-collapse"], shape=(5, 1, 6))
+    t = pluviation() if (OUT / "pluviation.csv").exists() is False else \
+        pd.read_csv(OUT / "pluviation.csv")
+    if t is not None and len(t):
+        print("\nPluviation (7,200 bed): height of the largest compression and top of the packed "
+              "layer")
+        print("| t s | z of max compression mm | top of packed layer mm | max compression Pa |")
+        print("| --- | --- | --- | --- |")
+        for _, r in t.iloc[:: max(len(t) // 12, 1)].iterrows():
+            print(f"| {r['time']:.3f} | {1e3 * r['z_max_compression']:.1f} | "
+                  f"{1e3 * r['top_packed']:.1f} | {r['max_compression']:.0f} |")
 
 
 FIGURES = ROOT / "docs" / "figures"
 
 
 def figures():
-    """Figs. 10 and 12-15 for the 7,200 bed, through stressgrid's CLI, into docs/figures."""
+    """Figs. 10, 12-18 and the shape/collapse slices, through stressgrid's CLI and matplotlib,
+    into docs/figures."""
     import subprocess
 
-    name = "table6-7200"
-    if status(name) == "not run":
-        print(f"{name} has not run")
-        return
     sgcli = str(Path(sys.executable).with_name("stressgrid"))
-    final = str(OUT / name / "final.h5")
     FIGURES.mkdir(parents=True, exist_ok=True)
-    jobs = [("fig10_szz_3x3x4_y.png", ["--shape", "3x3x4", "--slice", "y"]),
-            ("fig12_szz_9x9x12_y_contour.png", ["--shape", "9x9x12", "--slice", "y"]),
-            ("fig13_szz_9x9x12_y_zebra.png", ["--shape", "9x9x12", "--slice", "y", "--style",
-                                               "zebra"]),
-            ("fig14_szz_9x9x12_z.png", ["--shape", "9x9x12", "--slice", "z"]),
-            ("fig15_szz_9x9x12_isosurface.png", ["--shape", "9x9x12", "--isosurface", "-600"])]
-    for png, args in jobs:
-        subprocess.run([sgcli, "plot", final, "--component", "zz", *args, "-o",
-                        str(FIGURES / png), "--force"], check=True)
+
+    def plot(name, png, args):
+        if not finished(name):
+            print(f"{name} has not run; {png} skipped")
+            return
+        subprocess.run([sgcli, "plot", str(OUT / name / "final.h5"), "--component", "zz", *args,
+                        "-o", str(FIGURES / png), "--force"], check=True)
         print(f"wrote docs/figures/{png}")
+
+    jobs = [("table6-7200", "fig10_szz_3x3x4_y.png", ["--shape", "3x3x4", "--slice", "y"]),
+            ("table6-7200", "fig12_szz_9x9x12_y_contour.png",
+             ["--shape", "9x9x12", "--slice", "y"]),
+            ("table6-7200", "fig13_szz_9x9x12_y_zebra.png",
+             ["--shape", "9x9x12", "--slice", "y", "--style", "zebra"]),
+            ("table6-7200", "fig14_szz_9x9x12_z.png", ["--shape", "9x9x12", "--slice", "z"]),
+            ("table6-7200", "fig15_szz_9x9x12_isosurface.png",
+             ["--shape", "9x9x12", "--isosurface", "-600"])]
+    jobs += [("table6-7200", f"fig16_szz_{'x'.join(map(str, s))}_y.png",
+              ["--shape", "x".join(map(str, s)), "--slice", "y"]) for s in SWEEP_7K[1:]]
+    jobs += [("sec8-collapse", "fig22_collapse_szz_y_zebra.png",
+              ["--shape", "20x1x8", "--slice", "y", "--style", "zebra"])]
+    jobs += [(f"sec9-shape-{k}", f"fig27_shape_{k}_szz_y_zebra.png",
+              ["--shape", "6x6x8", "--slice", "y", "--style", "zebra"]) for k in SHAPES]
+    for name, png, args in jobs:
+        plot(name, png, args)
+    t = pluviation()
+    if t is not None and len(t):
+        pluviation_figures(t)
+
+
+def pluviation_figures(t):
+    """Fig. 17 (sigma_zz on the mid-plane at four stages) and Fig. 18 (the height of the largest
+    compression against the top of the packed layer, over time)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    import stressgrid as sg
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    ax.plot(t["time"], 1e3 * t["top_packed"], "k-", label="top of the packed layer")
+    loaded = t["max_compression"] > 0
+    ax.plot(t["time"][loaded], 1e3 * t["z_max_compression"][loaded], "r.",
+            label="height of the largest compression (horizontal mean)")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("height (mm)")
+    ax.set_title("3,000 spheres raining into a 3 x 3 cm box: where sigma_zz peaks")
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(FIGURES / "fig18_pluviation_max_vs_top.png")
+    plt.close(fig)
+    print("wrote docs/figures/fig18_pluviation_max_vs_top.png")
+
+    name = PLUVIATION
+    case = tomllib.loads((OUT / name / "case.toml").read_text())
+    lo, hi = case["container"]["lo"], case["container"]["hi"][:2] + [PLUV_TOP]
+    n = len(t)
+    # the frames where the packed layer first reaches 25, 50 and 75 % of its final height, and
+    # the last one (at rest)
+    final = float(t["top_packed"].iloc[-1])
+    picks = [int(np.argmax(t["top_packed"].to_numpy() >= q * final)) for q in (0.25, 0.5, 0.75)]
+    frames_wanted = sorted({int(t["frame"].iloc[k]) for k in picks + [n - 1]})
+    fields = {}
+    with sg.open(OUT / name / "frames.h5") as frames:
+        for k, snap in enumerate(frames):
+            if k in frames_wanted:
+                f = sg.grid_stress(snap, "bagi", (6, 1, 30), bounds=(lo, hi))
+                fields[k] = (float(snap.meta["time"]), f.component("zz")[:, 0, :], snap)
+            if k > max(frames_wanted):
+                break
+    vmin = min(v[1].min() for v in fields.values())
+    fig, axes = plt.subplots(1, 2 * len(fields), figsize=(1.6 * 2 * len(fields) + 1.2, 4.5),
+                             dpi=100, layout="constrained")
+    for m, k in enumerate(frames_wanted):
+        time_k, szz, snap = fields[k]
+        a = axes[2 * m]
+        im = a.imshow(szz.T, origin="lower", extent=(1e3 * lo[0], 1e3 * hi[0], 1e3 * lo[2],
+                      1e3 * hi[2]), aspect="auto", cmap="viridis_r", vmin=vmin, vmax=0)
+        a.set_title(f"sigma_zz, t = {time_k:.2f} s", fontsize=8)
+        a.set_xlabel("x (mm)", fontsize=8)
+        b = axes[2 * m + 1]
+        mid = np.abs(snap.x[:, 1] - 0.5 * (lo[1] + hi[1])) < 0.006
+        b.scatter(1e3 * snap.x[mid, 0], 1e3 * snap.x[mid, 2], s=1.5,
+                  c=np.linalg.norm(snap.v[mid], axis=1), cmap="magma", vmin=0, vmax=1.0)
+        b.set_xlim(1e3 * lo[0], 1e3 * hi[0])
+        b.set_ylim(1e3 * lo[2], 1e3 * hi[2])
+        b.set_title("particles (speed)", fontsize=8)
+        b.set_yticks([])
+        if m:
+            a.set_yticks([])
+        else:
+            a.set_ylabel("z (mm)")
+    fig.colorbar(im, ax=axes.tolist(), shrink=0.8, label="sigma_zz (Pa), 6 x 1 x 30 cells")
+    fig.savefig(FIGURES / "fig17_pluviation_stages.png")
+    plt.close(fig)
+    print("wrote docs/figures/fig17_pluviation_stages.png")
 
 
 def main(argv=None):
@@ -261,22 +655,30 @@ def main(argv=None):
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("list")
     p = sub.add_parser("run")
-    p.add_argument("names", nargs="+", help="case names or table prefixes (e.g. table2)")
+    p.add_argument("names", nargs="+", help="case names, table prefixes (e.g. table2) or 'all'")
     p.add_argument("--force", action="store_true")
     p.add_argument("--quiet", action="store_true")
     sub.add_parser("report")
-    sub.add_parser("figures", help="Figs. 10 and 12-15 of the 7,200 bed into docs/figures")
+    sub.add_parser("figures", help="the study's figures into docs/figures")
+    sub.add_parser("all", help="run every case (resumable), then report and figures")
     a = ap.parse_args(argv)
     all_cases = cases()
     if a.cmd == "list":
         for name in all_cases:
-            print(f"{name:14s} {status(name)}")
-    elif a.cmd == "run":
-        chosen = [n for n in all_cases if any(n == x or n.startswith(x + "-") for x in a.names)]
+            print(f"{name:24s} {status(name)}")
+    elif a.cmd in ("run", "all"):
+        names = ["all"] if a.cmd == "all" else a.names
+        # a name is a case, or a group: every case it begins (table2, sec9, sec9-shape)
+        chosen = [n for n in all_cases if "all" in names or any(
+            n == x or (x not in all_cases and n.startswith(x + "-")) for x in names)]
         if not chosen:
-            ap.error(f"no case matches {a.names}; see 'list'")
+            ap.error(f"no case matches {names}; see 'list'")
         for name in chosen:
-            run_case(name, all_cases[name], force=a.force, quiet=a.quiet)
+            run_case(name, all_cases[name], force=getattr(a, "force", False),
+                     quiet=getattr(a, "quiet", False))
+        if a.cmd == "all":
+            report()
+            figures()
     elif a.cmd == "figures":
         figures()
     else:
