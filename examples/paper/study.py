@@ -118,15 +118,17 @@ def table3_case(n, E=SOFT_E, dt=SOFT_DT, max_time=3.0):
 
 
 # Section 9's shapes: sphere (1:1:1), ellipsoid-1 (1:0.8:0.6), -2 (1:0.8:0.4), -3 (1:0.6:0.4),
-# largest semi-axis 2 mm, 1,000 particles in a 4 x 4 cm box, the reduced stiffness
+# largest semi-axis 2 mm, in a 2.4 x 2.4 cm box (six long axes), at the reduced stiffness. The
+# counts give every bed the same solid volume as 400 spheres (so beds about 4 cm deep)
 SHAPES = {"sphere": None, "e1": (0.8, 0.6), "e2": (0.8, 0.4), "e3": (0.6, 0.4)}
 DOME_GRID = (3, 3, 6)
 
 
 def shape_case(kind):
     aspect = SHAPES[kind]
+    n = 400 if aspect is None else round(400 / (aspect[0] * aspect[1]))
     kw = dict(shape="ellipsoid", aspect=aspect, rolling=0.02) if aspect else {}
-    return bed(1000, (0.04, 0.04), radius=0.002, E=SOFT_E, dt=SOFT_DT, max_time=3.0,
+    return bed(n, (0.024, 0.024), radius=0.002, E=SOFT_E, dt=SOFT_DT, max_time=3.0,
                grid=DOME_GRID, **kw)
 
 
@@ -522,7 +524,8 @@ def report():
                    "sec9_lift_friction.csv",
                    ["soft-1536", "sec9-lift", "sec9-no-wall-friction", "sec9-frictionless"])
     print()
-    print_measures("Section 9.3: shape (1,000 particles, a = 2 mm, 4 x 4 cm box, E = 1e7)",
+    print_measures("Section 9.3: shape (a = 2 mm, the solid volume of 400 spheres, 2.4 x 2.4 cm box, "
+                   "E = 1e7)",
                    "sec9_shape.csv",
                    [f"sec9-shape-{k}" for k in SHAPES])
     print()
@@ -531,7 +534,8 @@ def report():
     t = pluviation() if (OUT / "pluviation.csv").exists() is False else \
         pd.read_csv(OUT / "pluviation.csv")
     if t is not None and len(t):
-        print("\nPluviation (7,200 bed): height of the largest compression and top of the packed "
+        print("\nPluviation (3,000 spheres raining into the 3 x 3 cm box): height of the largest "
+              "compression and top of the packed "
               "layer")
         print("| t s | z of max compression mm | top of packed layer mm | max compression Pa |")
         print("| --- | --- | --- | --- |")
@@ -572,7 +576,7 @@ def figures():
     jobs += [("sec8-collapse", "fig22_collapse_szz_y_zebra.png",
               ["--shape", "20x1x8", "--slice", "y", "--style", "zebra"])]
     jobs += [(f"sec9-shape-{k}", f"fig27_shape_{k}_szz_y_zebra.png",
-              ["--shape", "6x6x8", "--slice", "y", "--style", "zebra"]) for k in SHAPES]
+              ["--shape", "4x4x6", "--slice", "y", "--style", "zebra"]) for k in SHAPES]
     for name, png, args in jobs:
         plot(name, png, args)
     t = pluviation()
