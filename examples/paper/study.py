@@ -1,21 +1,28 @@
 """The paper's study with refdem + stressgrid, as cases that anyone can rerun (issue 8).
 
+    .venv/bin/python examples/paper/study.py all                 # everything, then report, figures
     .venv/bin/python examples/paper/study.py list                # the cases and their status
-    .venv/bin/python examples/paper/study.py run table2          # every case of a table
+    .venv/bin/python examples/paper/study.py run table2          # a group (table2, table3, sec9)
     .venv/bin/python examples/paper/study.py run table2-68       # one case
     .venv/bin/python examples/paper/study.py report              # the tables, from what has run
-    .venv/bin/python examples/paper/study.py figures             # Figs. 10, 12-15 (7,200 bed)
+    .venv/bin/python examples/paper/study.py figures             # the PNGs in docs/figures
 
-Runs are resumable: a case whose ``final.h5`` exists and whose ``run.txt`` says it ended at
-rest is not run again (``--force`` reruns it). Outputs go under ``out/paper/<case>/`` (ignored by
-git); ``report`` writes ``out/paper/table2.csv`` and prints the tables as markdown.
+Runs are resumable: a finished case (``final.h5`` and ``run.txt``, at rest or at its time cap)
+is not run again (``--force`` reruns it); a stopped one continues from its checkpoint. Outputs go
+under ``out/paper/<case>/`` (ignored by git); ``report`` writes CSV tables to ``out/paper/`` and
+prints them as markdown. docs/reproduction.md sets every result beside the paper's.
 
-Cases so far:
-- ``table2-N``: monodisperse spheres of 1.5 mm (N = 68, 153, 600, 1176, 1536, 2400, 3456), the
-  paper's material (Table 1: E = 4.5e10 Pa, nu = 0.25, rho = 2650, mu = 0.5, xi = 0.55),
-  dt = 5e-7 s, deposited from a lattice into an open-top box until rest. The 1,536 case is the
-  paper's (3 x 3 x 12 cm). The others use a square base of about sqrt(N / 1536) times its
-  3 cm side: the paper does not give their containers.
+Cases (see ``cases()``):
+- ``table2-N``: monodisperse spheres of 1.5 mm (N = 68 ... 3456), the paper's material (Table 1:
+  E = 4.5e10 Pa, nu = 0.25, rho = 2650, mu = 0.5, xi = 0.55), dt = 5e-7 s, deposited from a
+  lattice into an open-top box until rest. The 1,536 case is the paper's (3 x 3 x 12 cm); the
+  others use a square base of about sqrt(N / 1536) times its 3 cm side (the paper does not give
+  their containers).
+- ``table3-N``: polydisperse ellipsoids at the reduced stiffness E = 1e7 Pa (and one at the
+  paper's); ``table6-7200``: examples/deposit_7200.toml on 2 MPI ranks;
+- ``soft-1536`` and ``sec9-*``: the 1,536 bed at E = 1e7 Pa, lifted, without wall friction,
+  without friction, and the four particle shapes; ``sec8-collapse``: a column collapsing into a
+  wide box; ``fig17-pluviation``: spheres raining into a box, a frame every 0.01 s.
 """
 
 from __future__ import annotations
@@ -139,7 +146,9 @@ def cases():
     out["table3-70-stiff"] = table3_case(70, E=PAPER_E, dt=2e-7, max_time=1.5)
     # Table 6 / Fig. 10 / Figs. 17-18: the paper's 7,200-sphere deposition with its 3 x 3 x 4
     # compute grid, under MPI, a frame every 0.01 s
-    out["table6-7200"] = (ROOT / "examples" / "deposit_7200.toml").read_text()
+    # (with a 2 s cap: at the example's 1 s it was not quite at rest)
+    out["table6-7200"] = (ROOT / "examples" / "deposit_7200.toml").read_text().replace(
+        "max_time = 1.0 ", "max_time = 2.0 ")
     # Section 9, at the reduced stiffness; soft-1536 is Table 2's 1,536 bed at SOFT_E and the
     # base the lift and friction cases are set beside
     soft = dict(E=SOFT_E, dt=SOFT_DT, grid=DOME_GRID)
@@ -191,20 +200,26 @@ def run_case(name, text, force=False, quiet=False):
     import refdem
 
     st = status(name)
-    if st in ("at rest", "ran, not at rest") and not force:
-        print(f"{name}: done already ({st}); skipped", file=sys.stderr)
-        return
     case = refdem.config.from_dict(tomllib.loads(text), source=f"{name}.toml")
     d = OUT / name
+    # a run that stopped at its time cap continues when the case's cap has been raised
+    longer = st == "ran, not at rest" and case.run.max_time is not None and \
+        case.run.max_time > float(info_of(name)["time"]) + 0.5 * case.run.dt
+    if st in ("at rest", "ran, not at rest") and not force and not longer:
+        print(f"{name}: done already ({st}); skipped", file=sys.stderr)
+        return
     d.mkdir(parents=True, exist_ok=True)
     (d / "case.toml").write_text(text)
-    restart = d / "checkpoint.h5" if st == "stopped (resumable)" and not force else None
-    if restart is not None:
-        # keep the stopped run's files: the restart writes its own
-        for f in ("frames.h5", "checkpoint.h5"):
+    restart = None
+    if (st == "stopped (resumable)" or longer) and not force and (d / "checkpoint.h5").exists():
+        # keep the earlier run's files: the restart writes its own
+        k = 1 + len(list(d.glob("run.before_restart*.txt")))
+        tag = "before_restart" if k == 1 else f"before_restart{k}"
+        for f in ("frames.h5", "checkpoint.h5", "energy.csv", "grid_stress.csv", "run.txt"):
             if (d / f).exists():
-                (d / f).rename(d / f"{f[:-3]}.before_restart.h5")
-        restart = d / "checkpoint.before_restart.h5"
+                stem, ext = f.rsplit(".", 1)
+                (d / f).rename(d / f"{stem}.{tag}.{ext}")
+        restart = d / f"checkpoint.{tag}.h5"
         print(f"{name}: continuing from its checkpoint", file=sys.stderr)
     t = time.perf_counter()
     if name in MPI_RANKS:
@@ -234,8 +249,13 @@ def finished(name):
 
 
 def run_times(name):
+    """Simulated time and wall time, the wall time of an earlier run it continued included."""
     info = info_of(name)
-    return float(info["time"]), float(info["wall_seconds"])
+    wall = float(info["wall_seconds"])
+    for before in (OUT / name).glob("run.before_restart*.txt"):
+        wall += float(dict(line.split(maxsplit=1) for line in
+                           before.read_text().splitlines())["wall_seconds"])
+    return float(info["time"]), wall
 
 
 def rai_rows(names_sizes, paper):
@@ -414,9 +434,10 @@ def table6():
     g = pd.read_csv(OUT / name / "grid_stress.csv")
     g = g[g["step"] == g["step"].max()]
     info = info_of(name)
+    sim_s, wall_s = run_times(name)
     print(f"\nTable 6 (7,200 spheres, 3 x 3 x 4 grid computed while running on "
-          f"{info.get('ranks', '?')} ranks; {status(name)} after {float(info['time']):.3f} s "
-          f"simulated, {float(info['wall_seconds']):.0f} s wall)")
+          f"{info.get('ranks', '?')} ranks; {status(name)} after {sim_s:.3f} s "
+          f"simulated, {wall_s:.0f} s wall)")
     print("| grid | column | s_xx | s_yy | s_zz | s_xy | s_xz | s_yz | RAI % |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     labels = {3: "top", 2: "mid-top", 1: "mid-bottom", 0: "bottom"}
@@ -552,8 +573,12 @@ def figures():
     into docs/figures."""
     import subprocess
 
+    import os
+
     sgcli = str(Path(sys.executable).with_name("stressgrid"))
     FIGURES.mkdir(parents=True, exist_ok=True)
+    # pyvista (the isosurface) renders off-screen through EGL
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 
     def plot(name, png, args):
         if not finished(name):
