@@ -5,8 +5,9 @@ Run by hand:  .venv/bin/python bench/bench_refdem.py [--n 10000] [--steps 10000]
 The bed (``--bed settled``, the default): n spheres of 1.5 mm deposited by refdem from a lattice
 into an open box of 15 x 15 diameters until rest (the issue's rest test, at most 1 s), the paper's
 material (E = 4.5e10 Pa, nu = 0.25, rho = 2650, mu = 0.5, xi = 0.55), five walls, gravity,
-dt = 5e-7 s. The settled positions are kept in out/bench/settled_<n>.h5 (made once: about 20
-minutes for 10,000 spheres on one core). ``--bed lattice``: a simple cubic lattice with a 1e-4
+dt = 5e-7 s. The bed counts as settled for timing at an rms speed below 1e-3 m/s and every unbalanced
+force below 0.05 of a weight, or after 0.3 s of deposition. The settled positions are kept in
+out/bench/settled_<n>.h5 (made once: about 10 minutes for 10,000 spheres on one core). ``--bed lattice``: a simple cubic lattice with a 1e-4
 relative overlap between neighbours (the earlier benchmark). Both engines start from the same
 positions at rest without contact history: refdem after a warm-up (compilation excluded);
 with --liggghts the positions are written as a data file and LIGGGHTS 3.8 (Debian's `liggghts`)
@@ -63,11 +64,19 @@ def settled(n):
                               "region": {"lo": [0.0, 0.0, 0.0], "hi": [side, side, height]}},
                 "container": {"lo": [0.0, 0.0, 0.0], "hi": [side, side, height],
                               "walls": ["x-", "x+", "y-", "y+", "z-"]},
-                "run": {"dt": 5e-7, "until_rest": True, "max_time": 1.0, "check_every": 2000},
-                "output": {"frames": False, "checkpoint_every": 200000}}
+                # settled enough for timing: every contact lasting, nothing flying
+                "run": {"dt": 5e-7, "until_rest": True, "rest_speed": 1e-3, "rest_force": 0.05,
+                        "max_time": 0.3, "check_every": 2000},
+                "output": {"frames": False, "checkpoint_every": 100000}}
         out = path.parent / f"settle_{n}"
         print(f"settling {n} spheres once (cached in {path})")
-        sim = refdem.Simulation.from_config(case, out_dir=out, overwrite=True)
+        ck = out / "checkpoint.h5"
+        if ck.exists():                   # an earlier settling was stopped: continue it
+            ck = ck.rename(out / "checkpoint.before_restart.h5")
+            sim = refdem.Simulation.from_checkpoint(ck, refdem.config.from_dict(case),
+                                                    out_dir=out, overwrite=True)
+        else:
+            sim = refdem.Simulation.from_config(case, out_dir=out, overwrite=True)
         result = sim.run()
         print(f"settled: {result.steps} steps, t = {result.time:.3f} s, at rest: "
               f"{result.at_rest}")
@@ -76,17 +85,22 @@ def settled(n):
     order = np.argsort(snap.ids)
     x = np.ascontiguousarray(snap.x[order])
     side = 15 * 2 * R
-    return x, [side, side, float(x[:, 2].max()) + 4 * R]
+    # the settled bed presses on its walls by overlaps of about 1e-8 m; both engines start with
+    # the walls moved out to just touch (they close again within the first steps)
+    lo = np.minimum(0.0, x.min(axis=0) - R) - 1e-12
+    hi = [max(side, float(x[:, 0].max()) + R) + 1e-12, max(side, float(x[:, 1].max()) + R) +
+          1e-12, float(x[:, 2].max()) + 4 * R]
+    return x, (lo.tolist(), hi)
 
 
 def make(n, dt=5e-7, bed="lattice"):
     if bed == "settled":
         if n not in SETTLED:
             SETTLED[n] = settled(n)
-        x, hi = SETTLED[n]
+        x, (lo, hi) = SETTLED[n]
     else:
         x, hi = packed(n)
-    lo = [0.0, 0.0, 0.0]
+        lo = [0.0, 0.0, 0.0]
     # the lattice touches the walls exactly (no initial wall overlap)
     sim = refdem.Simulation.from_state(
         x, np.full(len(x), R), material=MATERIAL,
@@ -126,10 +140,10 @@ pair_style gran model hertz tangential history
 pair_coeff * *
 timestep {dt}
 fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
-fix wz all wall/gran model hertz tangential history primitive type 1 zplane 0.0
-fix wx1 all wall/gran model hertz tangential history primitive type 1 xplane 0.0
+fix wz all wall/gran model hertz tangential history primitive type 1 zplane {zlo}
+fix wx1 all wall/gran model hertz tangential history primitive type 1 xplane {xlo}
 fix wx2 all wall/gran model hertz tangential history primitive type 1 xplane {xhi}
-fix wy1 all wall/gran model hertz tangential history primitive type 1 yplane 0.0
+fix wy1 all wall/gran model hertz tangential history primitive type 1 yplane {ylo}
 fix wy2 all wall/gran model hertz tangential history primitive type 1 yplane {yhi}
 fix integr all nve/sphere
 thermo 100000
@@ -153,6 +167,8 @@ def time_liggghts(sim, steps, bed="lattice"):
         deck.write_text(DECK.format(data=data, skin=0.2 * R, E=MATERIAL["youngs_modulus"],
                                     nu=MATERIAL["poisson_ratio"], e=e, mu=MATERIAL["friction"],
                                     dt=5e-7, xhi=fresh.box_hi[0], yhi=fresh.box_hi[1],
+                                    xlo=fresh.box_lo[0], ylo=fresh.box_lo[1],
+                                    zlo=fresh.box_lo[2],
                                     steps=steps))
         t = time.perf_counter()
         r = subprocess.run([exe, "-in", str(deck), "-log", str(Path(d) / "log")], cwd=d,
