@@ -71,3 +71,25 @@ def test_the_side_walls_share_is_what_the_floor_does_not_carry(study):
     weight = snap.mass.sum() * 9.81
     assert side + snap.wforce[floor, 2].sum() / weight == pytest.approx(1.0, abs=1e-3)
     assert 0.0 < side < 1.0
+
+
+def test_a_capped_case_continues_when_its_cap_is_raised(study):
+    """The study's resume: a case stopped at its time cap continues from its checkpoint once its
+    max_time is raised, keeps the earlier files, sums the wall times, and ends where a run
+    straight to the new cap ends, bitwise."""
+    short = study.cases()["table2-68"].replace("max_time = 2.0", "max_time = 0.05")
+    long = short.replace("max_time = 0.05", "max_time = 0.08")
+    study.run_case("resume-68", short, quiet=True)
+    assert study.status("resume-68") == "ran, not at rest"
+    wall_first = study.run_times("resume-68")[1]
+    study.run_case("resume-68", short, quiet=True)             # the same cap: skipped
+    assert study.info_of("resume-68")["steps"] == "100000"
+    study.run_case("resume-68", long, quiet=True)
+    d = study.OUT / "resume-68"
+    assert (d / "run.before_restart.txt").exists() and (d / "energy.before_restart.csv").exists()
+    assert study.run_times("resume-68")[1] > wall_first
+    study.run_case("straight-68", long, quiet=True)
+    a = sg.read(d / "final.h5")
+    b = sg.read(study.OUT / "straight-68" / "final.h5")
+    assert study.info_of("resume-68")["steps"] == study.info_of("straight-68")["steps"]
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)

@@ -32,7 +32,7 @@ def cmd_check(args):
     case = load(args.case)
     sim = Simulation(case, progress=False)
     r = case.run
-    steps = r.steps if r.steps is not None else int(math.ceil(r.max_time / r.dt))
+    steps = r.steps if r.steps is not None else int(math.ceil(r.max_time / r.dt - 1e-9))
     ratio = r.dt / sim.rayleigh
     mem = sim.n * (8 * (3 * 8 + 4) + 6 * 24 + sim.nslot * 32) + sim.npairs * (8 * 20)
     print(f"case       {case.source}")
