@@ -607,6 +607,7 @@ def figures():
     t = pluviation()
     if t is not None and len(t):
         pluviation_figures(t)
+    collapse_figure()
 
 
 def pluviation_figures(t):
@@ -642,41 +643,77 @@ def pluviation_figures(t):
     # the last one (at rest)
     final = float(t["top_packed"].iloc[-1])
     picks = [int(np.argmax(t["top_packed"].to_numpy() >= q * final)) for q in (0.25, 0.5, 0.75)]
-    frames_wanted = sorted({int(t["frame"].iloc[k]) for k in picks + [n - 1]})
+    wanted = sorted({int(t["frame"].iloc[k]) for k in picks + [n - 1]})
+    stage_figure(name, wanted, lo, hi, (6, 1, 30), "fig17_pluviation_stages.png", vertical=False)
+
+
+def stage_figure(name, wanted, lo, hi, shape, png, vertical):
+    """sigma_zz on the mid-plane (y) of the case's frames ``wanted``, each beside the particles of
+    the mid-plane slab coloured by speed: in a row (``vertical`` False) or stacked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    import stressgrid as sg
+
     fields = {}
     with sg.open(OUT / name / "frames.h5") as frames:
         for k, snap in enumerate(frames):
-            if k in frames_wanted:
-                f = sg.grid_stress(snap, "bagi", (6, 1, 30), bounds=(lo, hi))
+            if k in wanted:
+                f = sg.grid_stress(snap, "bagi", shape, bounds=(lo, hi))
                 fields[k] = (float(snap.meta["time"]), f.component("zz")[:, 0, :], snap)
-            if k > max(frames_wanted):
+            if k >= max(wanted):
                 break
+    wanted = [k for k in wanted if k in fields]
     vmin = min(v[1].min() for v in fields.values())
-    fig, axes = plt.subplots(1, 2 * len(fields), figsize=(1.6 * 2 * len(fields) + 1.2, 4.5),
-                             dpi=100, layout="constrained")
-    for m, k in enumerate(frames_wanted):
+    m = len(wanted)
+    if vertical:
+        fig, axes = plt.subplots(m, 2, figsize=(9, 1.0 + 1.6 * m), dpi=100, layout="constrained")
+    else:
+        fig, axes = plt.subplots(1, 2 * m, figsize=(3.2 * m + 1.2, 4.5), dpi=100,
+                                 layout="constrained")
+    axes = np.asarray(axes).reshape(-1, 2)          # one (sigma_zz, particles) pair per stage
+    extent = (1e3 * lo[0], 1e3 * hi[0], 1e3 * lo[2], 1e3 * hi[2])
+    for row, k in enumerate(wanted):
         time_k, szz, snap = fields[k]
-        a = axes[2 * m]
-        im = a.imshow(szz.T, origin="lower", extent=(1e3 * lo[0], 1e3 * hi[0], 1e3 * lo[2],
-                      1e3 * hi[2]), aspect="auto", cmap="viridis_r", vmin=vmin, vmax=0)
+        a, b = axes[row]
+        im = a.imshow(szz.T, origin="lower", extent=extent, aspect="auto", cmap="viridis_r",
+                      vmin=vmin, vmax=0)
         a.set_title(f"sigma_zz, t = {time_k:.2f} s", fontsize=8)
-        a.set_xlabel("x (mm)", fontsize=8)
-        b = axes[2 * m + 1]
         mid = np.abs(snap.x[:, 1] - 0.5 * (lo[1] + hi[1])) < 0.006
         b.scatter(1e3 * snap.x[mid, 0], 1e3 * snap.x[mid, 2], s=1.5,
                   c=np.linalg.norm(snap.v[mid], axis=1), cmap="magma", vmin=0, vmax=1.0)
-        b.set_xlim(1e3 * lo[0], 1e3 * hi[0])
-        b.set_ylim(1e3 * lo[2], 1e3 * hi[2])
-        b.set_title("particles (speed)", fontsize=8)
+        b.set_xlim(extent[0], extent[1])
+        b.set_ylim(extent[2], extent[3])
+        b.set_title("particles (speed, 0-1 m/s)", fontsize=8)
         b.set_yticks([])
-        if m:
-            a.set_yticks([])
-        else:
+        if vertical or row == 0:
             a.set_ylabel("z (mm)")
-    fig.colorbar(im, ax=axes.tolist(), shrink=0.8, label="sigma_zz (Pa), 6 x 1 x 30 cells")
-    fig.savefig(FIGURES / "fig17_pluviation_stages.png")
+        else:
+            a.set_yticks([])
+        if not vertical or row == m - 1:
+            a.set_xlabel("x (mm)", fontsize=8)
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8,
+                 label=f"sigma_zz (Pa), {' x '.join(map(str, shape))} cells")
+    fig.savefig(FIGURES / png)
     plt.close(fig)
-    print("wrote docs/figures/fig17_pluviation_stages.png")
+    print(f"wrote docs/figures/{png}")
+
+
+def collapse_figure():
+    """Fig. 21's analogue: sigma_zz and the particles at four stages of the collapse."""
+    name = "sec8-collapse"
+    if not finished(name) or not (OUT / name / "frames.h5").exists():
+        return
+    case = tomllib.loads((OUT / name / "case.toml").read_text())
+    lo, hi = case["container"]["lo"], case["container"]["hi"]
+    every_s = case["output"]["every"] * case["run"]["dt"]
+    last = int(round(float(info_of(name)["time"]) / every_s)) - 1
+    wanted = sorted({int(round(t / every_s)) - 1 for t in (0.06, 0.12, 0.2)} | {last})
+    stage_figure(name, [k for k in wanted if k >= 0], lo, hi, (24, 1, 25),
+                 "fig21_collapse_stages.png", vertical=True)
 
 
 def main(argv=None):
