@@ -93,6 +93,22 @@ def settled(n):
     return x, (lo.tolist(), hi)
 
 
+def settled_tiled(n, base=10_000):
+    """n settled spheres (a multiple of ``base``): copies of the settled base bed side by side
+    along x, every other one mirrored, without the walls between them. Mirrored, each particle
+    that pressed on the removed wall meets its own image, which pushes back along x as the wall
+    did. Positions and the container (lo, hi)."""
+    if n % base:
+        raise SystemExit(f"--bed settled with --n {n}: use a multiple of {base}")
+    x, (lo, hi) = settled(base)
+    width = hi[0] - lo[0]
+    mirror = x * np.array([-1.0, 1.0, 1.0]) + np.array([lo[0] + hi[0], 0.0, 0.0])
+    k = n // base
+    tiles = np.concatenate([(mirror if i % 2 else x) + np.array([i * width, 0.0, 0.0])
+                            for i in range(k)])
+    return np.ascontiguousarray(tiles), (lo, [lo[0] + k * width, hi[1], hi[2]])
+
+
 def make(n, dt=5e-7, bed="lattice"):
     if bed == "settled":
         if n not in SETTLED:
