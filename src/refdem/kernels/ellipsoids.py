@@ -30,7 +30,8 @@ from ..physics.ellipsoid import pair_geometry, rotation, shape_matrix, wall_geom
 from ..physics.hertz_mindlin import contact
 from .spheres import (C_CROSS, C_PAIRS, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, OK, P_DT,
                       P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU, P_MU_W, P_RSTAR, P_RT,
-                      P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, check_finite, weights)
+                      P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, check_finite, record_contact,
+                      weights)
 
 
 @njit
@@ -246,14 +247,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
                 if mine:
                     e_damp += eta * (r0 * r0 + r1 * r1 + r2 * r2) * dt
             if record:
-                rec_a[npair] = i
-                rec_b[npair] = j
-                rec_c[npair, 0] = c0
-                rec_c[npair, 1] = c1
-                rec_c[npair, 2] = c2
-                rec_f[npair, 0] = f0
-                rec_f[npair, 1] = f1
-                rec_f[npair, 2] = f2
+                record_contact(rec_a, rec_b, rec_c, rec_f, npair, i, j, c0, c1, c2, f0, f1, f2)
             npair += 1
     energy[E_DAMP] += e_damp
     energy[E_FRIC] += e_fric
@@ -326,14 +320,8 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, wal
                 T[i, 2] -= eta * w[i, 2]
                 e_damp += eta * (w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2) * dt
             if record:
-                rec_w_i[nwall] = i
-                rec_w_k[nwall] = k
-                rec_w_c[nwall, 0] = c0
-                rec_w_c[nwall, 1] = c1
-                rec_w_c[nwall, 2] = c2
-                rec_w_f[nwall, 0] = f0
-                rec_w_f[nwall, 1] = f1
-                rec_w_f[nwall, 2] = f2
+                record_contact(rec_w_i, rec_w_k, rec_w_c, rec_w_f, nwall, i, k, c0, c1, c2, f0, f1,
+                               f2)
             nwall += 1
     energy[E_DAMP] += e_damp
     energy[E_FRIC] += e_fric

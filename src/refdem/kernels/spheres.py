@@ -224,6 +224,20 @@ def wall_masks(x, radius, nown, skin, walls_p, walls_n, walls_on, near):
 
 
 @njit
+def record_contact(rec_a, rec_b, rec_c, rec_f, n, a, b, c0, c1, c2, f0, f1, f2):
+    """Row ``n`` of a contact record: the two indices (particles, or particle and wall), the
+    contact point and the force on the first."""
+    rec_a[n] = a
+    rec_b[n] = b
+    rec_c[n, 0] = c0
+    rec_c[n, 1] = c1
+    rec_c[n, 2] = c2
+    rec_f[n, 0] = f0
+    rec_f[n, 1] = f1
+    rec_f[n, 2] = f2
+
+
+@njit
 def weights(F, T, mass, gravity, nloc):
     """Every local particle's force set to its weight and its torque to zero: the start of the
     canonical sum."""
@@ -348,14 +362,8 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
             T[j, 1] += lj * c1
             T[j, 2] += lj * c2
             if record:
-                rec_a[npair] = i
-                rec_b[npair] = j
-                rec_c[npair, 0] = xi0 + li * n0
-                rec_c[npair, 1] = xi1 + li * n1
-                rec_c[npair, 2] = xi2 + li * n2
-                rec_f[npair, 0] = f0
-                rec_f[npair, 1] = f1
-                rec_f[npair, 2] = f2
+                record_contact(rec_a, rec_b, rec_c, rec_f, npair, i, j, xi0 + li * n0,
+                               xi1 + li * n1, xi2 + li * n2, f0, f1, f2)
             npair += 1
         F[i, 0] = fi0
         F[i, 1] = fi1
@@ -425,14 +433,8 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T
             T[i, 1] += li * (n2 * f0 - n0 * f2)
             T[i, 2] += li * (n0 * f1 - n1 * f0)
             if record:
-                rec_w_i[nwall] = i
-                rec_w_k[nwall] = k
-                rec_w_c[nwall, 0] = x[i, 0] + li * n0
-                rec_w_c[nwall, 1] = x[i, 1] + li * n1
-                rec_w_c[nwall, 2] = x[i, 2] + li * n2
-                rec_w_f[nwall, 0] = f0
-                rec_w_f[nwall, 1] = f1
-                rec_w_f[nwall, 2] = f2
+                record_contact(rec_w_i, rec_w_k, rec_w_c, rec_w_f, nwall, i, k, x[i, 0] + li * n0,
+                               x[i, 1] + li * n1, x[i, 2] + li * n2, f0, f1, f2)
             nwall += 1
     energy[E_DAMP] += e_damp
     energy[E_FRIC] += e_fric
