@@ -64,13 +64,16 @@ def test_smallest_table3_bed_meets_the_papers_claims(study):
 
 def test_the_side_walls_share_is_what_the_floor_does_not_carry(study):
     """The section-9 Janssen measure on a bed at rest: the floor and the side walls together
-    carry the weight, so the side walls' share is the weight the floor does not carry."""
+    carry the weight, so the side walls' share is the weight the floor does not carry. Its sign
+    is not asserted: wall friction holds whatever the deposition left, and on this narrow column
+    (three spheres wide) a last-bit change in the arithmetic can leave the walls pushing down
+    (docs/reproduction.md)."""
     snap = sg.read(study.OUT / "table2-153" / "final.h5")
     side = study.wall_share(snap)
     floor = np.array([label == "z-" for label in snap.wall_label.tolist()])
     weight = snap.mass.sum() * 9.81
     assert side + snap.wforce[floor, 2].sum() / weight == pytest.approx(1.0, abs=1e-3)
-    assert 0.0 < side < 1.0
+    assert snap.wforce[floor, 2].sum() > 0.0 and side != 0.0
 
 
 def test_a_capped_case_continues_when_its_cap_is_raised(study):

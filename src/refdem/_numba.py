@@ -14,3 +14,6 @@ FASTMATH = {"contract", "arcp", "nsz", "afn"}
 OPTIONS = {"cache": True, "nogil": True, "fastmath": FASTMATH, "error_model": "numpy"}
 
 njit = numba.njit(**OPTIONS)
+# for scalar laws called inside loops that must vectorise: inlined by numba itself (LLVM does not
+# inline through numba's call wrapper early enough for its loop vectoriser)
+inline_njit = numba.njit(inline="always", **OPTIONS)

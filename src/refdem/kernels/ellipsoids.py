@@ -30,8 +30,8 @@ from ..physics.ellipsoid import pair_geometry, rotation, shape_matrix, wall_geom
 from ..physics.hertz_mindlin import contact
 from .spheres import (C_CROSS, C_PAIRS, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, OK, P_DT,
                       P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU, P_MU_W, P_RSTAR, P_RT,
-                      P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, check_finite, record_contact,
-                      weights)
+                      P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, add_pair_force, check_finite,
+                      record_contact, weights)
 
 
 @njit
@@ -218,12 +218,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
                 e_el += ee
             if mine != (j < nown):
                 ncross += 1
-            F[i, 0] += f0
-            F[i, 1] += f1
-            F[i, 2] += f2
-            F[j, 0] -= f0
-            F[j, 1] -= f1
-            F[j, 2] -= f2
+            add_pair_force(F, i, j, f0, f1, f2)
             T[i, 0] += la1 * f2 - la2 * f1
             T[i, 1] += la2 * f0 - la0 * f2
             T[i, 2] += la0 * f1 - la1 * f0

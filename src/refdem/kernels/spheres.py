@@ -8,9 +8,10 @@ the lower global id ``gid`` (``row_start``, ``nb_j``), each pair's tangential sp
 (``nb_s``). The list is rebuilt when a particle has moved more than half the skin.
 
 Canonical order, so that a trajectory does not depend on how the domain is split: every pair is
-computed in lower-gid-first orientation, its force stored per pair, and each particle sums its
-pair forces in the order of its partners' global ids (``gather``, compiled without fast-math so
-that the order is kept), then its wall forces in wall order. A pair that spans two ranks is
+computed in lower-gid-first orientation, and each particle sums its pair forces in the order of
+its partners' global ids (compiled without reassociation, so that the order is kept), then its
+wall forces in wall order. The pair contact law runs over blocks of touching pairs, each pair
+by the same SIMD instructions wherever it falls in a block (``pair_forces``). A pair that spans two ranks is
 computed identically by both owners. Springs survive rebuilds and migrations through
 per-particle slots (partner gid, spring) filled by ``list_to_slots`` and read back by
 ``slots_to_list``.
@@ -238,6 +239,17 @@ def record_contact(rec_a, rec_b, rec_c, rec_f, n, a, b, c0, c1, c2, f0, f1, f2):
 
 
 @njit
+def add_pair_force(F, i, j, f0, f1, f2):
+    """The force f on particle i and its reaction -f on particle j."""
+    F[i, 0] += f0
+    F[i, 1] += f1
+    F[i, 2] += f2
+    F[j, 0] -= f0
+    F[j, 1] -= f1
+    F[j, 2] -= f2
+
+
+@njit
 def weights(F, T, mass, gravity, nloc):
     """Every local particle's force set to its weight and its torque to zero: the start of the
     canonical sum."""
@@ -250,6 +262,112 @@ def weights(F, T, mass, gravity, nloc):
         T[i, 2] = 0.0
 
 
+# Pair contacts are computed in blocks of BLOCK touching pairs: a gather pass copies each pair's
+# data into the block's input rows (field f of lane c at ``inb[f * BLOCK + c]``), the contact
+# law runs over the whole block in one branch-free loop that compiles to SIMD instructions, and
+# a scatter pass adds the results to the particles in the canonical order.
+BLOCK = 128
+(I_B0, I_B1, I_B2, I_DV0, I_DV1, I_DV2, I_WI0, I_WI1, I_WI2, I_WJ0, I_WJ1, I_WJ2, I_RI, I_RJ,
+ I_MI, I_MJ, I_S0, I_S1, I_S2) = range(19)
+NIN = 19
+(O_F0, O_F1, O_F2, O_TI0, O_TI1, O_TI2, O_TJ0, O_TJ1, O_TJ2, O_S0, O_S1, O_S2, O_ED, O_EF, O_EE,
+ O_A0, O_A1, O_A2) = range(18)
+NOUT = 18
+
+
+@njit
+def contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, want_energy):
+    """The contact law for every lane of a block (all BLOCK lanes, whatever is in the unused
+    ones, so that each pair is computed by the same instructions wherever it falls): the force
+    on the first particle, both torques, the new spring, the energies and the first particle's
+    arm (contact point minus its centre)."""
+    for c in range(BLOCK):
+        b0 = inb[I_B0 * BLOCK + c]
+        b1 = inb[I_B1 * BLOCK + c]
+        b2 = inb[I_B2 * BLOCK + c]
+        ri = inb[I_RI * BLOCK + c]
+        rj = inb[I_RJ * BLOCK + c]
+        mi = inb[I_MI * BLOCK + c]
+        mj = inb[I_MJ * BLOCK + c]
+        rsum = ri + rj
+        dist = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        inv = 1.0 / dist
+        d = rsum - dist
+        n0 = b0 * inv
+        n1 = b1 * inv
+        n2 = b2 * inv
+        li = ri - 0.5 * d
+        lj = rj - 0.5 * d
+        # velocity of j's contact point relative to i's: dv - (li w_i + lj w_j) x n
+        a0 = li * inb[I_WI0 * BLOCK + c] + lj * inb[I_WJ0 * BLOCK + c]
+        a1 = li * inb[I_WI1 * BLOCK + c] + lj * inb[I_WJ1 * BLOCK + c]
+        a2 = li * inb[I_WI2 * BLOCK + c] + lj * inb[I_WJ2 * BLOCK + c]
+        f0, f1, f2, s0, s1, s2, fn, ed, ef, ee = contact(
+            d, n0, n1, n2, inb[I_DV0 * BLOCK + c] - (a1 * n2 - a2 * n1),
+            inb[I_DV1 * BLOCK + c] - (a2 * n0 - a0 * n2),
+            inb[I_DV2 * BLOCK + c] - (a0 * n1 - a1 * n0), inb[I_S0 * BLOCK + c],
+            inb[I_S1 * BLOCK + c], inb[I_S2 * BLOCK + c], ri * rj / rsum, estar, gstar, rt,
+            mi * mj / (mi + mj), mu, xi, xit, dt, limit, want_energy)
+        # torques: (c - x_i) x f  and  (c - x_j) x (-f)
+        c0 = n1 * f2 - n2 * f1
+        c1 = n2 * f0 - n0 * f2
+        c2 = n0 * f1 - n1 * f0
+        outb[O_F0 * BLOCK + c] = f0
+        outb[O_F1 * BLOCK + c] = f1
+        outb[O_F2 * BLOCK + c] = f2
+        outb[O_TI0 * BLOCK + c] = li * c0
+        outb[O_TI1 * BLOCK + c] = li * c1
+        outb[O_TI2 * BLOCK + c] = li * c2
+        outb[O_TJ0 * BLOCK + c] = lj * c0
+        outb[O_TJ1 * BLOCK + c] = lj * c1
+        outb[O_TJ2 * BLOCK + c] = lj * c2
+        outb[O_S0 * BLOCK + c] = s0
+        outb[O_S1 * BLOCK + c] = s1
+        outb[O_S2 * BLOCK + c] = s2
+        outb[O_ED * BLOCK + c] = ed
+        outb[O_EF * BLOCK + c] = ef
+        outb[O_EE * BLOCK + c] = ee
+        outb[O_A0 * BLOCK + c] = li * n0
+        outb[O_A1 * BLOCK + c] = li * n1
+        outb[O_A2 * BLOCK + c] = li * n2
+
+
+@njit
+def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, record, rec_a,
+                  rec_b, rec_c, rec_f, first):
+    """The first ``nc`` lanes of a computed block added to their particles in lane order (the
+    canonical order), their springs stored, energies and cross-rank pairs summed into ``sums``
+    (damping, friction, elastic, cross), contacts recorded from row ``first`` on."""
+    for c in range(nc):
+        i = lane_i[c]
+        j = lane_j[c]
+        f0 = outb[O_F0 * BLOCK + c]
+        f1 = outb[O_F1 * BLOCK + c]
+        f2 = outb[O_F2 * BLOCK + c]
+        add_pair_force(F, i, j, f0, f1, f2)
+        T[i, 0] += outb[O_TI0 * BLOCK + c]
+        T[i, 1] += outb[O_TI1 * BLOCK + c]
+        T[i, 2] += outb[O_TI2 * BLOCK + c]
+        T[j, 0] += outb[O_TJ0 * BLOCK + c]
+        T[j, 1] += outb[O_TJ1 * BLOCK + c]
+        T[j, 2] += outb[O_TJ2 * BLOCK + c]
+        k = lane_k[c]
+        nb_s[k, 0] = outb[O_S0 * BLOCK + c]
+        nb_s[k, 1] = outb[O_S1 * BLOCK + c]
+        nb_s[k, 2] = outb[O_S2 * BLOCK + c]
+        mine = i < nown
+        if mine:
+            sums[E_DAMP] += outb[O_ED * BLOCK + c]
+            sums[E_FRIC] += outb[O_EF * BLOCK + c]
+            sums[E_ELASTIC] += outb[O_EE * BLOCK + c]
+        if mine != (j < nown):
+            sums[3] += 1.0
+        if record:
+            record_contact(rec_a, rec_b, rec_c, rec_f, first + c, i, j,
+                           x[i, 0] + outb[O_A0 * BLOCK + c], x[i, 1] + outb[O_A1 * BLOCK + c],
+                           x[i, 2] + outb[O_A2 * BLOCK + c], f0, f1, f2)
+
+
 @njit
 def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
                 energy, record, rec_a, rec_b, rec_c, rec_f, counts):
@@ -259,9 +377,12 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
     ``proc`` lists the local particles in gid order and each row is sorted by partner gid, so
     every particle gets its weight, then its pairs in its partners' gid order: the partners of
     lower gid as their rows are processed, then its own row. That order is the same whatever the
-    local layout or the rank count. Energies are counted by the rank that owns the pair's first
-    particle. With ``record`` every touching pair's local indices, contact point and force on the
-    first particle are written to the ``rec_*`` arrays.
+    local layout or the rank count. The touching pairs are gathered in that order into blocks
+    (without branches: every entry is written to the next free lane, which only a touching pair
+    keeps), each block's contact law is computed at once, and its lanes are added in order.
+    Energies are counted by the rank that owns the pair's first particle. With ``record`` every
+    touching pair's local indices, contact point and force on the first particle are written to
+    the ``rec_*`` arrays.
     """
     nloc = row_start.shape[0] - 1
     dt = prm[P_DT]
@@ -273,11 +394,14 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
     xi = prm[P_XI]
     xit = prm[P_XIT]
     weights(F, T, mass, gravity, nloc)
+    inb = np.zeros(NIN * BLOCK)
+    outb = np.zeros(NOUT * BLOCK)
+    lane_k = np.zeros(BLOCK, np.int64)
+    lane_i = np.zeros(BLOCK, np.int64)
+    lane_j = np.zeros(BLOCK, np.int64)
+    sums = np.zeros(4)
     npair = 0
-    ncross = 0
-    e_el = 0.0
-    e_damp = 0.0
-    e_fric = 0.0
+    c = 0
     for p in range(nloc):
         i = proc[p]
         k0 = row_start[i]
@@ -289,20 +413,12 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
         xi2 = x[i, 2]
         ri = radius[i]
         mi = mass[i]
-        vv0 = v[i, 0]
-        vv1 = v[i, 1]
-        vv2 = v[i, 2]
+        vi0 = v[i, 0]
+        vi1 = v[i, 1]
+        vi2 = v[i, 2]
         wi0 = w[i, 0]
         wi1 = w[i, 1]
         wi2 = w[i, 2]
-        # i's force and torque so far (weight and lower-gid partners), continued in order
-        fi0 = F[i, 0]
-        fi1 = F[i, 1]
-        fi2 = F[i, 2]
-        ti0 = T[i, 0]
-        ti1 = T[i, 1]
-        ti2 = T[i, 2]
-        mine = i < nown
         for k in range(k0, k1):
             j = nb_j[k]
             b0 = x[j, 0] - xi0
@@ -310,73 +426,50 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
             b2 = x[j, 2] - xi2
             rj = radius[j]
             rsum = ri + rj
-            dist2 = b0 * b0 + b1 * b1 + b2 * b2
-            if dist2 >= rsum * rsum:
-                nb_s[k, 0] = 0.0
-                nb_s[k, 1] = 0.0
-                nb_s[k, 2] = 0.0
-                continue
-            dist = math.sqrt(dist2)
-            inv = 1.0 / dist
-            d = rsum - dist
-            n0 = b0 * inv
-            n1 = b1 * inv
-            n2 = b2 * inv
-            li = ri - 0.5 * d
-            lj = rj - 0.5 * d
-            # velocity of j's contact point relative to i's
-            vi0 = vv0 + (wi1 * n2 - wi2 * n1) * li
-            vi1 = vv1 + (wi2 * n0 - wi0 * n2) * li
-            vi2 = vv2 + (wi0 * n1 - wi1 * n0) * li
-            vj0 = v[j, 0] - (w[j, 1] * n2 - w[j, 2] * n1) * lj
-            vj1 = v[j, 1] - (w[j, 2] * n0 - w[j, 0] * n2) * lj
-            vj2 = v[j, 2] - (w[j, 0] * n1 - w[j, 1] * n0) * lj
-            mj = mass[j]
-            f0, f1, f2, s0, s1, s2, fn, ed, ef, ee = contact(
-                d, n0, n1, n2, vj0 - vi0, vj1 - vi1, vj2 - vi2, nb_s[k, 0], nb_s[k, 1],
-                nb_s[k, 2], ri * rj / rsum, estar, gstar, rt, mi * mj / (mi + mj), mu, xi,
-                xit, dt, limit, record)
-            nb_s[k, 0] = s0
-            nb_s[k, 1] = s1
-            nb_s[k, 2] = s2
-            if mine:
-                e_damp += ed
-                e_fric += ef
-                e_el += ee
-            if mine != (j < nown):
-                ncross += 1
-            fi0 += f0
-            fi1 += f1
-            fi2 += f2
-            F[j, 0] -= f0
-            F[j, 1] -= f1
-            F[j, 2] -= f2
-            # torques: (c - x_i) x f  and  (c - x_j) x (-f)
-            c0 = n1 * f2 - n2 * f1
-            c1 = n2 * f0 - n0 * f2
-            c2 = n0 * f1 - n1 * f0
-            ti0 += li * c0
-            ti1 += li * c1
-            ti2 += li * c2
-            T[j, 0] += lj * c0
-            T[j, 1] += lj * c1
-            T[j, 2] += lj * c2
-            if record:
-                record_contact(rec_a, rec_b, rec_c, rec_f, npair, i, j, xi0 + li * n0,
-                               xi1 + li * n1, xi2 + li * n2, f0, f1, f2)
-            npair += 1
-        F[i, 0] = fi0
-        F[i, 1] = fi1
-        F[i, 2] = fi2
-        T[i, 0] = ti0
-        T[i, 1] = ti1
-        T[i, 2] = ti2
-    energy[E_DAMP] += e_damp
-    energy[E_FRIC] += e_fric
+            inb[I_B0 * BLOCK + c] = b0
+            inb[I_B1 * BLOCK + c] = b1
+            inb[I_B2 * BLOCK + c] = b2
+            inb[I_DV0 * BLOCK + c] = v[j, 0] - vi0
+            inb[I_DV1 * BLOCK + c] = v[j, 1] - vi1
+            inb[I_DV2 * BLOCK + c] = v[j, 2] - vi2
+            inb[I_WI0 * BLOCK + c] = wi0
+            inb[I_WI1 * BLOCK + c] = wi1
+            inb[I_WI2 * BLOCK + c] = wi2
+            inb[I_WJ0 * BLOCK + c] = w[j, 0]
+            inb[I_WJ1 * BLOCK + c] = w[j, 1]
+            inb[I_WJ2 * BLOCK + c] = w[j, 2]
+            inb[I_RI * BLOCK + c] = ri
+            inb[I_RJ * BLOCK + c] = rj
+            inb[I_MI * BLOCK + c] = mi
+            inb[I_MJ * BLOCK + c] = mass[j]
+            inb[I_S0 * BLOCK + c] = nb_s[k, 0]
+            inb[I_S1 * BLOCK + c] = nb_s[k, 1]
+            inb[I_S2 * BLOCK + c] = nb_s[k, 2]
+            # a pair apart loses its spring; a touching pair's is rewritten by the scatter
+            nb_s[k, 0] = 0.0
+            nb_s[k, 1] = 0.0
+            nb_s[k, 2] = 0.0
+            lane_k[c] = k
+            lane_i[c] = i
+            lane_j[c] = j
+            c += 1 if b0 * b0 + b1 * b1 + b2 * b2 < rsum * rsum else 0
+            if c == BLOCK:
+                contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, record)
+                scatter_block(outb, c, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums,
+                              record, rec_a, rec_b, rec_c, rec_f, npair)
+                npair += c
+                c = 0
+    if c:
+        contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, record)
+        scatter_block(outb, c, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, record,
+                      rec_a, rec_b, rec_c, rec_f, npair)
+        npair += c
+    energy[E_DAMP] += sums[E_DAMP]
+    energy[E_FRIC] += sums[E_FRIC]
     if record:
-        energy[E_ELASTIC] = e_el
+        energy[E_ELASTIC] = sums[E_ELASTIC]
     counts[C_PAIRS] = npair
-    counts[C_CROSS] = ncross
+    counts[C_CROSS] = int(sums[3])
 
 
 @njit

@@ -9,10 +9,10 @@ negative.
 
 import math
 
-from .._numba import njit
+from .._numba import inline_njit
 
 
-@njit
+@inline_njit
 def contact(d, n0, n1, n2, v0, v1, v2, s0, s1, s2, rstar, estar, gstar, rt, mstar, mu, xi,
             xit, dt, limit, want_energy):
     """One Hertz–Mindlin contact.
@@ -21,6 +21,9 @@ def contact(d, n0, n1, n2, v0, v1, v2, s0, s1, s2, rstar, estar, gstar, rt, msta
     Returns ``(f0, f1, f2, s0, s1, s2, fn, e_damp, e_fric, e_elastic)``: the force on i, the
     updated spring, the normal force magnitude, the energy dissipated this step by damping and by
     friction, and (when ``want_energy``) the elastic energy stored in the contact.
+
+    Written without branches (both the sliding and the sticking force are computed, then one is
+    selected), so that a loop of this law over a block of contacts compiles to SIMD instructions.
     """
     vn_rel = v0 * n0 + v1 * n1 + v2 * n2      # > 0: separating
     sq = math.sqrt(rstar * d)
@@ -28,68 +31,64 @@ def contact(d, n0, n1, n2, v0, v1, v2, s0, s1, s2, rstar, estar, gstar, rt, msta
     fel = 4.0 / 3.0 * estar * sq * d
     mk = 2.0 * math.sqrt(mstar * kn)          # 2 sqrt(m* k_n)
     fn = fel - xi * mk * vn_rel
-    if limit and fn < 0.0:
-        fn = 0.0
+    fn = max(fn, 0.0) if limit else fn
     # tangential relative velocity
     t0 = v0 - vn_rel * n0
     t1 = v1 - vn_rel * n1
     t2 = v2 - vn_rel * n2
     # keep the spring in the current tangent plane, with its length
     sn = s0 * n0 + s1 * n1 + s2 * n2
-    if sn != 0.0:
-        old2 = s0 * s0 + s1 * s1 + s2 * s2
-        s0 -= sn * n0
-        s1 -= sn * n1
-        s2 -= sn * n2
-        new2 = s0 * s0 + s1 * s1 + s2 * s2
-        if new2 > 0.0:
-            scale = math.sqrt(old2 / new2)
-            s0 *= scale
-            s1 *= scale
-            s2 *= scale
-    s0 += t0 * dt
-    s1 += t1 * dt
-    s2 += t2 * dt
+    old2 = s0 * s0 + s1 * s1 + s2 * s2
+    s0 -= sn * n0
+    s1 -= sn * n1
+    s2 -= sn * n2
+    new2 = s0 * s0 + s1 * s1 + s2 * s2
+    rotated = new2 > 0.0
+    scale = math.sqrt(old2 / (new2 if rotated else 1.0))
+    scale = scale if rotated else 1.0
+    s0 = s0 * scale + t0 * dt
+    s1 = s1 * scale + t1 * dt
+    s2 = s2 * scale + t2 * dt
     kt = 8.0 * gstar * sq
     ct = xit * mk * rt                         # xi_t 2 sqrt(m* k_t)
     e0 = kt * s0
     e1 = kt * s1
     e2 = kt * s2
-    cap = mu * (fn if fn > 0.0 else 0.0)
+    cap = mu * max(fn, 0.0)
     emag2 = e0 * e0 + e1 * e1 + e2 * e2
-    e_fric = 0.0
     # work of the damping part actually applied (the clamp may have cut it)
     e_damp = (fn - fel) * (-vn_rel) * dt
-    if emag2 > cap * cap:
-        # sliding: the spring is cut back to Coulomb's limit, no tangential damping
-        emag = math.sqrt(emag2)
-        r = cap / emag
-        # Coulomb's force times the slip it allows
-        e_fric = cap * (emag - cap) / kt
-        e0 *= r
-        e1 *= r
-        e2 *= r
-        s0 *= r
-        s1 *= r
-        s2 *= r
-        ft0, ft1, ft2 = e0, e1, e2
-    else:
-        ft0 = e0 + ct * t0
-        ft1 = e1 + ct * t1
-        ft2 = e2 + ct * t2
-        fmag2 = ft0 * ft0 + ft1 * ft1 + ft2 * ft2
-        if fmag2 > cap * cap:
-            r = cap / math.sqrt(fmag2)
-            ft0 *= r
-            ft1 *= r
-            ft2 *= r
-        # work of the viscous part of the applied tangential force against the sliding velocity
-        e_damp += ((ft0 - e0) * t0 + (ft1 - e1) * t1 + (ft2 - e2) * t2) * dt
+    # sliding: the spring is cut back to Coulomb's limit, no tangential damping
+    slide = emag2 > cap * cap
+    emag = math.sqrt(emag2 if slide else 1.0)
+    r = cap / emag
+    r = r if slide else 1.0
+    # Coulomb's force times the slip it allows
+    e_fric = cap * (emag - cap) / kt
+    e_fric = e_fric if slide else 0.0
+    e0 *= r
+    e1 *= r
+    e2 *= r
+    s0 *= r
+    s1 *= r
+    s2 *= r
+    # sticking: elastic plus viscous force, capped by Coulomb's law
+    ft0 = e0 + ct * t0
+    ft1 = e1 + ct * t1
+    ft2 = e2 + ct * t2
+    fmag2 = ft0 * ft0 + ft1 * ft1 + ft2 * ft2
+    over = fmag2 > cap * cap
+    rc = cap / math.sqrt(fmag2 if over else 1.0)
+    rc = rc if over else 1.0
+    ft0 = e0 if slide else ft0 * rc
+    ft1 = e1 if slide else ft1 * rc
+    ft2 = e2 if slide else ft2 * rc
+    # work of the viscous part of the applied tangential force against the sliding velocity
+    e_damp += ((ft0 - e0) * t0 + (ft1 - e1) * t1 + (ft2 - e2) * t2) * dt
     # force on i: repulsion along -n, tangential force along j's relative motion
     f0 = -fn * n0 + ft0
     f1 = -fn * n1 + ft1
     f2 = -fn * n2 + ft2
-    e_el = 0.0
-    if want_energy:
-        e_el = 0.4 * fel * d + (e0 * e0 + e1 * e1 + e2 * e2) / (2.0 * kt)
+    e_el = 0.4 * fel * d + (e0 * e0 + e1 * e1 + e2 * e2) / (2.0 * kt)
+    e_el = e_el if want_energy else 0.0
     return f0, f1, f2, s0, s1, s2, fn, e_damp, e_fric, e_el
