@@ -333,6 +333,28 @@ def contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, want_ener
 
 
 @njit
+def gather_block(inb, nc, lane_i, lane_j, v, w, radius, mass):
+    """The rest of the first ``nc`` lanes' input (velocities, radii, masses) from their
+    particles."""
+    for c in range(nc):
+        i = lane_i[c]
+        j = lane_j[c]
+        inb[I_DV0 * BLOCK + c] = v[j, 0] - v[i, 0]
+        inb[I_DV1 * BLOCK + c] = v[j, 1] - v[i, 1]
+        inb[I_DV2 * BLOCK + c] = v[j, 2] - v[i, 2]
+        inb[I_WI0 * BLOCK + c] = w[i, 0]
+        inb[I_WI1 * BLOCK + c] = w[i, 1]
+        inb[I_WI2 * BLOCK + c] = w[i, 2]
+        inb[I_WJ0 * BLOCK + c] = w[j, 0]
+        inb[I_WJ1 * BLOCK + c] = w[j, 1]
+        inb[I_WJ2 * BLOCK + c] = w[j, 2]
+        inb[I_RI * BLOCK + c] = radius[i]
+        inb[I_RJ * BLOCK + c] = radius[j]
+        inb[I_MI * BLOCK + c] = mass[i]
+        inb[I_MJ * BLOCK + c] = mass[j]
+
+
+@njit
 def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, record, rec_a,
                   rec_b, rec_c, rec_f, first):
     """The first ``nc`` lanes of a computed block added to their particles in lane order (the
@@ -412,54 +434,39 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
         xi1 = x[i, 1]
         xi2 = x[i, 2]
         ri = radius[i]
-        mi = mass[i]
-        vi0 = v[i, 0]
-        vi1 = v[i, 1]
-        vi2 = v[i, 2]
-        wi0 = w[i, 0]
-        wi1 = w[i, 1]
-        wi2 = w[i, 2]
         for k in range(k0, k1):
             j = nb_j[k]
             b0 = x[j, 0] - xi0
             b1 = x[j, 1] - xi1
             b2 = x[j, 2] - xi2
-            rj = radius[j]
-            rsum = ri + rj
+            rsum = ri + radius[j]
+            touch = b0 * b0 + b1 * b1 + b2 * b2 < rsum * rsum
             inb[I_B0 * BLOCK + c] = b0
             inb[I_B1 * BLOCK + c] = b1
             inb[I_B2 * BLOCK + c] = b2
-            inb[I_DV0 * BLOCK + c] = v[j, 0] - vi0
-            inb[I_DV1 * BLOCK + c] = v[j, 1] - vi1
-            inb[I_DV2 * BLOCK + c] = v[j, 2] - vi2
-            inb[I_WI0 * BLOCK + c] = wi0
-            inb[I_WI1 * BLOCK + c] = wi1
-            inb[I_WI2 * BLOCK + c] = wi2
-            inb[I_WJ0 * BLOCK + c] = w[j, 0]
-            inb[I_WJ1 * BLOCK + c] = w[j, 1]
-            inb[I_WJ2 * BLOCK + c] = w[j, 2]
-            inb[I_RI * BLOCK + c] = ri
-            inb[I_RJ * BLOCK + c] = rj
-            inb[I_MI * BLOCK + c] = mi
-            inb[I_MJ * BLOCK + c] = mass[j]
-            inb[I_S0 * BLOCK + c] = nb_s[k, 0]
-            inb[I_S1 * BLOCK + c] = nb_s[k, 1]
-            inb[I_S2 * BLOCK + c] = nb_s[k, 2]
+            s0 = nb_s[k, 0]
+            s1 = nb_s[k, 1]
+            s2 = nb_s[k, 2]
+            inb[I_S0 * BLOCK + c] = s0
+            inb[I_S1 * BLOCK + c] = s1
+            inb[I_S2 * BLOCK + c] = s2
             # a pair apart loses its spring; a touching pair's is rewritten by the scatter
-            nb_s[k, 0] = 0.0
-            nb_s[k, 1] = 0.0
-            nb_s[k, 2] = 0.0
+            nb_s[k, 0] = s0 if touch else 0.0
+            nb_s[k, 1] = s1 if touch else 0.0
+            nb_s[k, 2] = s2 if touch else 0.0
             lane_k[c] = k
             lane_i[c] = i
             lane_j[c] = j
-            c += 1 if b0 * b0 + b1 * b1 + b2 * b2 < rsum * rsum else 0
+            c += 1 if touch else 0
             if c == BLOCK:
+                gather_block(inb, c, lane_i, lane_j, v, w, radius, mass)
                 contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, record)
                 scatter_block(outb, c, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums,
                               record, rec_a, rec_b, rec_c, rec_f, npair)
                 npair += c
                 c = 0
     if c:
+        gather_block(inb, c, lane_i, lane_j, v, w, radius, mass)
         contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, record)
         scatter_block(outb, c, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, record,
                       rec_a, rec_b, rec_c, rec_f, npair)
