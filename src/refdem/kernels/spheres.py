@@ -337,8 +337,8 @@ def gather_block(inb, nc, lane_i, lane_j, v, w, radius, mass):
     """The rest of the first ``nc`` lanes' input (velocities, radii, masses) from their
     particles."""
     for c in range(nc):
-        i = lane_i[c]
-        j = lane_j[c]
+        i = np.uint64(lane_i[c])              # unsigned: no negative-index wraparound code
+        j = np.uint64(lane_j[c])
         inb[I_DV0 * BLOCK + c] = v[j, 0] - v[i, 0]
         inb[I_DV1 * BLOCK + c] = v[j, 1] - v[i, 1]
         inb[I_DV2 * BLOCK + c] = v[j, 2] - v[i, 2]
@@ -361,8 +361,10 @@ def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, r
     canonical order), their springs stored, energies and cross-rank pairs summed into ``sums``
     (damping, friction, elastic, cross), contacts recorded from row ``first`` on."""
     for c in range(nc):
-        i = lane_i[c]
-        j = lane_j[c]
+        ii = lane_i[c]
+        jj = lane_j[c]
+        i = np.uint64(ii)                     # unsigned: no negative-index wraparound code
+        j = np.uint64(jj)
         f0 = outb[O_F0 * BLOCK + c]
         f1 = outb[O_F1 * BLOCK + c]
         f2 = outb[O_F2 * BLOCK + c]
@@ -373,19 +375,19 @@ def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, r
         T[j, 0] += outb[O_TJ0 * BLOCK + c]
         T[j, 1] += outb[O_TJ1 * BLOCK + c]
         T[j, 2] += outb[O_TJ2 * BLOCK + c]
-        k = lane_k[c]
+        k = np.uint64(lane_k[c])
         nb_s[k, 0] = outb[O_S0 * BLOCK + c]
         nb_s[k, 1] = outb[O_S1 * BLOCK + c]
         nb_s[k, 2] = outb[O_S2 * BLOCK + c]
-        mine = i < nown
+        mine = ii < nown
         if mine:
             sums[E_DAMP] += outb[O_ED * BLOCK + c]
             sums[E_FRIC] += outb[O_EF * BLOCK + c]
             sums[E_ELASTIC] += outb[O_EE * BLOCK + c]
-        if mine != (j < nown):
+        if mine != (jj < nown):
             sums[3] += 1.0
         if record:
-            record_contact(rec_a, rec_b, rec_c, rec_f, first + c, i, j,
+            record_contact(rec_a, rec_b, rec_c, rec_f, first + c, ii, jj,
                            x[i, 0] + outb[O_A0 * BLOCK + c], x[i, 1] + outb[O_A1 * BLOCK + c],
                            x[i, 2] + outb[O_A2 * BLOCK + c], f0, f1, f2)
 
@@ -422,41 +424,50 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
     lane_i = np.zeros(BLOCK, np.int64)
     lane_j = np.zeros(BLOCK, np.int64)
     sums = np.zeros(4)
+    # the distance pass's input rows, indexed unsigned (no negative-index wraparound code)
+    in_b0 = inb[I_B0 * BLOCK:(I_B0 + 1) * BLOCK]
+    in_b1 = inb[I_B1 * BLOCK:(I_B1 + 1) * BLOCK]
+    in_b2 = inb[I_B2 * BLOCK:(I_B2 + 1) * BLOCK]
+    in_s0 = inb[I_S0 * BLOCK:(I_S0 + 1) * BLOCK]
+    in_s1 = inb[I_S1 * BLOCK:(I_S1 + 1) * BLOCK]
+    in_s2 = inb[I_S2 * BLOCK:(I_S2 + 1) * BLOCK]
     npair = 0
     c = 0
     for p in range(nloc):
-        i = proc[p]
+        i = np.uint64(proc[p])
         k0 = row_start[i]
-        k1 = row_start[i + 1]
+        k1 = row_start[i + np.uint64(1)]
         if k0 == k1:
             continue
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         xi2 = x[i, 2]
         ri = radius[i]
-        for k in range(k0, k1):
-            j = nb_j[k]
+        for kk in range(k0, k1):
+            k = np.uint64(kk)                 # unsigned: no negative-index wraparound code
+            j = np.uint64(nb_j[k])
             b0 = x[j, 0] - xi0
             b1 = x[j, 1] - xi1
             b2 = x[j, 2] - xi2
             rsum = ri + radius[j]
             touch = b0 * b0 + b1 * b1 + b2 * b2 < rsum * rsum
-            inb[I_B0 * BLOCK + c] = b0
-            inb[I_B1 * BLOCK + c] = b1
-            inb[I_B2 * BLOCK + c] = b2
+            u = np.uint64(c)
+            in_b0[u] = b0
+            in_b1[u] = b1
+            in_b2[u] = b2
             s0 = nb_s[k, 0]
             s1 = nb_s[k, 1]
             s2 = nb_s[k, 2]
-            inb[I_S0 * BLOCK + c] = s0
-            inb[I_S1 * BLOCK + c] = s1
-            inb[I_S2 * BLOCK + c] = s2
+            in_s0[u] = s0
+            in_s1[u] = s1
+            in_s2[u] = s2
             # a pair apart loses its spring; a touching pair's is rewritten by the scatter
             nb_s[k, 0] = s0 if touch else 0.0
             nb_s[k, 1] = s1 if touch else 0.0
             nb_s[k, 2] = s2 if touch else 0.0
-            lane_k[c] = k
-            lane_i[c] = i
-            lane_j[c] = j
+            lane_k[u] = k
+            lane_i[u] = i
+            lane_j[u] = j
             c += 1 if touch else 0
             if c == BLOCK:
                 gather_block(inb, c, lane_i, lane_j, v, w, radius, mass)
