@@ -87,10 +87,14 @@ def sym_apply(m00, m01, m02, m11, m12, m22, v0, v1, v2):
 
 @njit
 def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, r0, r1, r2,
-                    lam0=0.5):
+                    lam0=0.5, apart_exit=False):
     """Maximise the Perram–Wertheim function from ``lam0``. Returns ``(F_max, k0, k1, k2,
     iterations)``: overlap when ``F_max < 1``; ``k`` is along the contact normal from A to B.
-    Each iteration inverts ``G`` once and applies it to ``r`` and to ``D k``."""
+    Each iteration inverts ``G`` once and applies it to ``r`` and to ``D k``.
+
+    With ``apart_exit`` it stops as soon as ``F(lambda) >= 1`` at an iterate: F_max is at least
+    that, so the pair is certainly apart, and the value returned is then that ``F(lambda)``,
+    not F_max (the overlap decision is the same)."""
     d00 = b00 - a00
     d01 = b01 - a01
     d02 = b02 - a02
@@ -110,6 +114,8 @@ def perram_wertheim(a00, a01, a02, a11, a12, a22, b00, b01, b02, b11, b12, b22, 
             u * a11 + lam * b11, u * a12 + lam * b12, u * a22 + lam * b22)
         k0, k1, k2 = sym_apply(i00, i01, i02, i11, i12, i22, r0, r1, r2)
         rk = r0 * k0 + r1 * k1 + r2 * k2
+        if apart_exit and lam * u * rk >= 1.0:
+            return lam * u * rk, k0, k1, k2, it
         e0, e1, e2 = sym_apply(d00, d01, d02, d11, d12, d22, k0, k1, k2)
         kdk = k0 * e0 + k1 * e1 + k2 * e2
         f1 = (1.0 - 2.0 * lam) * rk - lam * u * kdk
@@ -215,7 +221,7 @@ def pair_geometry(xa0, xa1, xa2, a00, a01, a02, a11, a12, a22, vol_a,
     hb = math.sqrt(r0 * e0 + r1 * e1 + r2 * e2)
     fmax, k0, k1, k2, it = perram_wertheim(a00, a01, a02, a11, a12, a22,
                                            b00, b01, b02, b11, b12, b22, r0, r1, r2,
-                                           ha / (ha + hb))
+                                           ha / (ha + hb), True)
     if fmax >= 1.0:
         return -1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, it
     kn = 1.0 / math.sqrt(k0 * k0 + k1 * k1 + k2 * k2)
