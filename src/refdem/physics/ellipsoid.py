@@ -29,7 +29,11 @@ import math
 
 from .._numba import njit
 
-PW_TOL = 1e-12          # convergence of lambda
+# convergence of lambda: Newton's step below this leaves F within about 1e-14 of its maximum
+# (it is flat there) and k within about 1e-7, which the refinement to the common normal takes
+# out (tests/test_refdem_ellipsoid_geometry.py: the same worst normal and overlap errors as at
+# 1e-12, with 2.8-3.0 iterations per call in settled beds instead of 3.5-3.6)
+PW_TOL = 1e-7
 PW_MAXIT = 50
 REFINE = 1              # Newton steps from the Perram–Wertheim normal to the common normal
 
