@@ -11,10 +11,10 @@ Canonical order, so that a trajectory does not depend on how the domain is split
 computed in lower-gid-first orientation, and each particle sums its pair forces in the order of
 its partners' global ids (compiled without reassociation, so that the order is kept), then its
 wall forces in wall order. The pair contact law runs over blocks of touching pairs, each pair
-by the same SIMD instructions wherever it falls in a block (``pair_forces``). A pair that spans two ranks is
-computed identically by both owners. Springs survive rebuilds and migrations through
-per-particle slots (partner gid, spring) filled by ``list_to_slots`` and read back by
-``slots_to_list``.
+by the same SIMD instructions wherever it falls in a block (``pair_forces``). A pair that
+spans two ranks is computed identically by both owners. Springs survive rebuilds and
+migrations through per-particle slots (partner gid, spring) filled by ``list_to_slots`` and
+read back by ``slots_to_list``.
 """
 
 import math
@@ -262,10 +262,11 @@ def weights(F, T, mass, gravity, nloc):
         T[i, 2] = 0.0
 
 
-# Pair contacts are computed in blocks of BLOCK touching pairs: a gather pass copies each pair's
-# data into the block's input rows (field f of lane c at ``inb[f * BLOCK + c]``), the contact
-# law runs over the whole block in one branch-free loop that compiles to SIMD instructions, and
-# a scatter pass adds the results to the particles in the canonical order.
+# Pair contacts are computed in blocks of BLOCK touching pairs: a distance pass puts each
+# touching pair's centre line, spring and indices into the next lane of the block's input rows
+# (field f of lane c at ``inb[f * BLOCK + c]``), a gather adds its velocities, radii and masses,
+# the contact law runs over the whole block in one branch-free loop that compiles to SIMD
+# instructions, and a scatter adds the results to the particles in the canonical order.
 BLOCK = 128
 (I_B0, I_B1, I_B2, I_DV0, I_DV1, I_DV2, I_WI0, I_WI1, I_WI2, I_WJ0, I_WJ1, I_WJ2, I_RI, I_RJ,
  I_MI, I_MJ, I_S0, I_S1, I_S2) = range(19)
