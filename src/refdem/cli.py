@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 
 from refdem import __version__
@@ -32,7 +31,7 @@ def cmd_check(args):
     case = load(args.case)
     sim = Simulation(case, progress=False)
     r = case.run
-    steps = r.steps if r.steps is not None else int(math.ceil(r.max_time / r.dt - 1e-9))
+    steps = r.steps if r.steps is not None else r.max_time_steps()
     ratio = r.dt / sim.rayleigh
     mem = sim.n * (8 * (3 * 8 + 4) + 6 * 24 + sim.nslot * 32) + sim.npairs * (8 * 20)
     print(f"case       {case.source}")

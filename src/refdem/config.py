@@ -64,6 +64,13 @@ class RunConfig:
     max_time: float | None = None
     check_every: int = 1000
 
+    def max_time_steps(self):
+        """The steps that reach ``max_time`` (None without one): rounded up, without the
+        round-off of ``max_time / dt`` adding a step (0.05 / 5e-7 is 100,000, not 100,001)."""
+        if self.max_time is None:
+            return None
+        return int(math.ceil(self.max_time / self.dt - 1e-9))
+
 
 @dataclass(frozen=True)
 class OutputConfig:

@@ -933,9 +933,9 @@ class Simulation:
             out.mkdir(parents=True, exist_ok=True)
         if self.size > 1:
             self.comm.Barrier()
-        max_steps = r.steps if r.steps is not None else int(math.ceil(r.max_time / dt - 1e-9))
+        max_steps = r.steps if r.steps is not None else r.max_time_steps()
         if r.steps is not None and r.max_time is not None:
-            max_steps = min(max_steps, int(math.ceil(r.max_time / dt - 1e-9)))
+            max_steps = min(max_steps, r.max_time_steps())
         writer = sg.FrameWriter(out / "frames.h5", overwrite=self.overwrite) \
             if root and case.output.every > 0 and case.output.frames else None
         energy_rows, grid_rows = [], []

@@ -274,6 +274,7 @@ NIN = 19
 (O_F0, O_F1, O_F2, O_TI0, O_TI1, O_TI2, O_TJ0, O_TJ1, O_TJ2, O_S0, O_S1, O_S2, O_ED, O_EF, O_EE,
  O_A0, O_A1, O_A2) = range(18)
 NOUT = 18
+S_CROSS = 3          # the cross-rank pair count's place in a block's sums, after the energies
 
 
 @njit
@@ -360,7 +361,7 @@ def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, r
                   rec_b, rec_c, rec_f, first):
     """The first ``nc`` lanes of a computed block added to their particles in lane order (the
     canonical order), their springs stored, energies and cross-rank pairs summed into ``sums``
-    (damping, friction, elastic, cross), contacts recorded from row ``first`` on."""
+    (E_DAMP, E_FRIC, E_ELASTIC, S_CROSS), contacts recorded from row ``first`` on."""
     for c in range(nc):
         ii = lane_i[c]
         jj = lane_j[c]
@@ -386,7 +387,7 @@ def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, r
             sums[E_FRIC] += outb[O_EF * BLOCK + c]
             sums[E_ELASTIC] += outb[O_EE * BLOCK + c]
         if mine != (jj < nown):
-            sums[3] += 1.0
+            sums[S_CROSS] += 1.0
         if record:
             record_contact(rec_a, rec_b, rec_c, rec_f, first + c, ii, jj,
                            x[i, 0] + outb[O_A0 * BLOCK + c], x[i, 1] + outb[O_A1 * BLOCK + c],
@@ -419,11 +420,12 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
     xi = prm[P_XI]
     xit = prm[P_XIT]
     weights(F, T, mass, gravity, nloc)
-    inb = np.zeros(NIN * BLOCK)
-    outb = np.zeros(NOUT * BLOCK)
-    lane_k = np.zeros(BLOCK, np.int64)
-    lane_i = np.zeros(BLOCK, np.int64)
-    lane_j = np.zeros(BLOCK, np.int64)
+    # every lane that is read has been written first: no need to clear the buffers
+    inb = np.empty(NIN * BLOCK)
+    outb = np.empty(NOUT * BLOCK)
+    lane_k = np.empty(BLOCK, np.int64)
+    lane_i = np.empty(BLOCK, np.int64)
+    lane_j = np.empty(BLOCK, np.int64)
     sums = np.zeros(4)
     # the distance pass's input rows, indexed unsigned (no negative-index wraparound code)
     in_b0 = inb[I_B0 * BLOCK:(I_B0 + 1) * BLOCK]
@@ -488,7 +490,7 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
     if record:
         energy[E_ELASTIC] = sums[E_ELASTIC]
     counts[C_PAIRS] = npair
-    counts[C_CROSS] = int(sums[3])
+    counts[C_CROSS] = int(sums[S_CROSS])
 
 
 @njit
