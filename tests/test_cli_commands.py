@@ -82,10 +82,10 @@ def test_plot_zebra_horizontal_and_isosurface(tmp_path):
     assert png_size(iso) == (900, 750)
     r = run("plot", *TABLES, "--shape", "6x6x8", "--isosurface", "5", "-o", tmp_path / "x.png",
             ok=False)
-    assert r.returncode == 1 and "outside the field's range" in r.stderr
+    assert r.returncode == 2 and "outside the field's range" in r.stderr
     r = run("plot", *TABLES, "--shape", "6x6x8", "--slice", "w=1", "-o", tmp_path / "y.png",
             ok=False)
-    assert r.returncode == 1 and "--slice" in r.stderr
+    assert r.returncode == 2 and "--slice" in r.stderr
 
 
 def test_grid_outputs(tmp_path):
@@ -99,7 +99,7 @@ def test_grid_outputs(tmp_path):
     t = pd.read_parquet(tmp_path / "f.parquet")
     np.testing.assert_allclose(t["s_zz"], field.sigma[..., 2, 2].ravel(), rtol=1e-12)
     r = run("grid", *TABLES, "--shape", "3x3x4", "-o", tmp_path / "f.txt", ok=False)
-    assert r.returncode == 2 and "expected a .vti, .csv, .parquet or .h5" in r.stderr
+    assert r.returncode == 2 and "expected a file name ending in .vti, .csv, .parquet, .h5" in r.stderr
 
 
 def test_info_and_json(run_h5):

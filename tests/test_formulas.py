@@ -33,6 +33,10 @@ def test_every_formula_matches_reference_on_a_box(snap, f, g, origin):
     lo = lo0 + np.asarray(f) * (hi0 - lo0)
     hi = lo0 + np.asarray(g) * (hi0 - lo0)
     inside = [in_box(x, lo, hi) for x in snap.x]
+    if not any(inside):      # an empty region has no stress: an error, never a zero tensor
+        with pytest.raises(sg.InputError, match="holds no particles"):
+            sg.stress(snap, "bagi", region=sg.Box(lo, hi), origin=origin)
+        return
     a, dw = naive_kinematics(snap)
     vol = float(np.prod(hi - lo))
     for name in sg.FORMULAS:

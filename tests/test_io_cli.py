@@ -125,8 +125,8 @@ def test_cli_errors_are_one_line_with_exit_codes(tmp_path, capsys):
     sg.write(path, snap)
     assert cli(["grid", str(path), "--shape", "3x3"]) == 2
     assert "NXxNYxNZ" in capsys.readouterr().err
-    assert cli(["compare-formulas", str(path), "--formulas", "love"]) == 1
-    assert "unknown name 'love'" in capsys.readouterr().err
+    assert cli(["compare-formulas", str(path), "--formulas", "love"]) == 2
+    assert "unknown formula 'love'" in capsys.readouterr().err
 
 
 def test_console_scripts_run():

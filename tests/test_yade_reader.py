@@ -297,7 +297,7 @@ def test_walls_not_named(tmp_path):
 
 
 def test_bad_options():
-    with pytest.raises(sg.InputError, match=r"unknown option\(s\) for format 'yade': unit"):
+    with pytest.raises(sg.InputError, match=r"option unit does not apply to format 'yade'"):
         sg.read(BED_P, contacts=BED_I, walls=BED_W, unit="si")
     with pytest.raises(sg.InputError, match=r"units: got 'cgs'; YADE works in SI only"):
         sg.read(BED_P, contacts=BED_I, walls=BED_W, units="cgs")

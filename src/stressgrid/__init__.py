@@ -8,7 +8,7 @@ grid-resolution sweeps.
 from . import examples
 from .compute import (compare, default_region, grid_stress, particle_stress, self_checks, series,
                       stress, sweep)
-from .errors import InputError, ReadError, StressgridError, UnknownFormatError
+from .errors import ArgumentTypeError, InputError, ReadError, StressgridError, UnknownFormatError
 from .field import COMPONENTS, StressField
 from .formulas import ADDITIVE, FORMULAS
 from .geometry import Box, Grid, Region
@@ -27,5 +27,5 @@ __all__ = [
     "COMPONENTS", "stress", "grid_stress", "compare", "sweep", "series", "partial_sums", "rai",
     "asymmetry", "principal", "mean_stress", "deviatoric_stress", "k0", "symmetric", "skew",
     "kinematics", "self_checks", "particle_stress", "default_region", "examples", "InputError", "ReadError",
-    "StressgridError", "UnknownFormatError", "infer_walls", "box_planes", "read", "open", "write", "FrameWriter", "formats", "register_reader", "__version__",
+    "StressgridError", "UnknownFormatError", "ArgumentTypeError", "infer_walls", "box_planes", "read", "open", "write", "FrameWriter", "formats", "register_reader", "__version__",
 ]

@@ -19,6 +19,35 @@ class UsageError(sg.InputError):
     """A command-line usage error (exit code 2)."""
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (``stressgrid: error: ...``, exit 2), no usage dump."""
+
+    def error(self, message):
+        sys.stderr.write(f"stressgrid: error: {message} (see `{self.prog} --help`)\n")
+        sys.exit(2)
+
+
+#: options whose value is a comma-separated number list that may start with '-'
+NUMBER_LISTS = ("--region", "--bounds", "--box", "--origin", "--probe")
+
+
+def _join_number_lists(argv):
+    """``--region -0.001,0,...`` -> ``--region=-0.001,0,...`` (argparse would take the value
+    for an option because it starts with '-')."""
+    out = []
+    k = 0
+    while k < len(argv):
+        a = argv[k]
+        if a in NUMBER_LISTS and k + 1 < len(argv) and argv[k + 1].startswith("-") and \
+                len(argv[k + 1]) > 1 and (argv[k + 1][1].isdigit() or argv[k + 1][1] == "."):
+            out.append(f"{a}={argv[k + 1]}")
+            k += 2
+            continue
+        out.append(a)
+        k += 1
+    return out
+
+
 def _floats(text, n, name):
     try:
         vals = [float(v) for v in text.split(",")]
@@ -26,35 +55,120 @@ def _floats(text, n, name):
         raise UsageError(f"{name}: {text!r} is not {n} comma-separated numbers") from None
     if len(vals) != n:
         raise UsageError(f"{name}: got {len(vals)} numbers in {text!r}, expected {n}")
+    if not all(np.isfinite(vals)):
+        raise UsageError(f"{name}: {text!r} holds a NaN or inf, expected finite numbers")
     return vals
 
 
-def _shape(text):
+def _lo_hi(text, name):
+    v = _floats(text, 6, name)
+    lo, hi = v[:3], v[3:]
+    if not all(b > a for a, b in zip(lo, hi)):
+        raise UsageError(f"{name}: {text!r} is not x0,y0,z0,x1,y1,z1 with x1 > x0, y1 > y0 "
+                         f"and z1 > z0")
+    return lo, hi
+
+
+def _shape(text, name="--shape"):
     parts = text.lower().split("x")
     try:
         shape = tuple(int(p) for p in parts)
     except ValueError:
-        raise UsageError(f"--shape: {text!r} is not NXxNYxNZ (e.g. 3x3x4)") from None
+        raise UsageError(f"{name}: {text!r} is not NXxNYxNZ (e.g. 3x3x4)") from None
     if len(shape) != 3 or min(shape) < 1:
-        raise UsageError(f"--shape: {text!r} is not NXxNYxNZ with positive integers")
+        raise UsageError(f"{name}: {text!r} is not NXxNYxNZ with positive integers")
+    try:
+        sg.Grid((0, 0, 0), (1, 1, 1), shape)
+    except sg.InputError as exc:
+        raise UsageError(f"{name}: {exc}") from None
     return shape
 
 
 def _bounds(text):
     if text is None:
         return None
-    v = _floats(text, 6, "--bounds")
-    return (v[:3], v[3:])
+    return _lo_hi(text, "--bounds")
 
 
-def _out(path, force):
-    if path is None:
-        return None
-    p = Path(path)
-    if p.exists() and not force:
-        raise sg.InputError(f"{p}: exists; not overwritten (use --force)")
-    p.parent.mkdir(parents=True, exist_ok=True)
-    return p
+def _number(text, conv, ok, expected):
+    """An argparse type: ``conv(text)`` that passes ``ok``, else a one-line usage error."""
+    try:
+        v = conv(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not ok(v):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected {expected}")
+    return v
+
+
+def _positive_volume(text):
+    tiny = np.finfo(float).tiny
+    return _number(text, float, lambda v: np.isfinite(v) and v >= tiny,
+                   f"a positive, finite volume in m^3 (at least {tiny:.3g})")
+
+
+def _positive_int(text):
+    return _number(text, int, lambda v: v >= 1, "a positive integer")
+
+
+def _finite_float(text):
+    return _number(text, float, np.isfinite, "a finite number")
+
+
+def _slice(text):
+    axis, eq, value = text.partition("=")
+    if axis.strip().lower() not in ("x", "y", "z") or (eq and not value.strip()):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected AXIS or AXIS=VALUE with AXIS one "
+                                         f"of x, y, z (e.g. y or y=0.015)")
+    if eq:
+        _finite_float(value)
+    return text
+
+
+def _formula_list(text):
+    if text == "all":
+        return sg.FORMULAS
+    names = tuple(n.strip() for n in text.split(","))
+    for n in names:
+        if n not in sg.FORMULAS:
+            raise argparse.ArgumentTypeError(f"unknown formula {n!r}, expected 'all' or names "
+                                             f"of {', '.join(sg.FORMULAS)}")
+    return names
+
+
+def _frame_index(reader, k):
+    n = len(reader)
+    if not -n <= k < n:
+        raise UsageError(f"--frame: {k} does not exist ({n} frame{'s' if n != 1 else ''}: "
+                         f"0 .. {n - 1}, or -1 for the last)")
+    return k
+
+
+def _targets(args, *paths, suffixes=None):
+    """Check every output of a command before anything is computed or written: one that
+    exists (without --force), a directory, a bad suffix or the same path twice is refused."""
+    from stressgrid.output import check_target
+
+    seen = set()
+    for flag, path, _ in paths:
+        if path is not None:
+            key = Path(path).resolve()
+            if key in seen:
+                raise UsageError(f"{flag}: {path} is named twice as an output")
+            seen.add(key)
+    out = []
+    for flag, path, allowed in paths:
+        if path is None:
+            out.append(None)
+            continue
+        p = Path(path)
+        if str(path).endswith(("/", "\\")) or p.is_dir():
+            raise UsageError(f"{flag}: {p} is a directory, expected a file name")
+        if allowed and p.suffix.lower() not in allowed:
+            raise UsageError(f"{flag}: {p.name}: expected a file name ending in "
+                             f"{', '.join(allowed)}")
+        out.append(check_target(p, args.force))
+    return out
 
 
 def _load(args):
@@ -62,22 +176,65 @@ def _load(args):
                  **_options(args))
 
 
+def _open_input(args):
+    from stressgrid.io import open as _open
+
+    return _open(args.input, format=args.format, contacts=args.contacts, walls=args.walls,
+                 **_options(args))
+
+
 def _options(args):
+    """The reader options the flags give, each checked against the format that will read."""
+    from stressgrid.io._registry import registry, resolve
+    from stressgrid.io.base import accepted_options
+
+    if args.format is not None and args.format not in registry():
+        raise UsageError(f"--format: unknown format {args.format!r}, expected one of "
+                         f"{', '.join(sorted(registry()))} (see `stressgrid formats`)")
     options = {}
+    flags = {}
     if args.box:
-        v = _floats(args.box, 6, "--box")
-        options["box"] = (v[:3], v[3:])
+        if args.walls != "infer":
+            raise UsageError("--box: only used with --walls infer (the container whose faces "
+                             "are the walls)")
+        lo, hi = _lo_hi(args.box, "--box")
+        options["box"] = (lo, hi)
     if args.faces:
+        if args.walls != "infer":
+            raise UsageError("--faces: only used with --walls infer")
         options["faces"] = tuple(f.strip() for f in args.faces.split(","))
+    if args.walls == "infer" and not args.box:
+        raise UsageError("--walls infer needs --box x0,y0,z0,x1,y1,z1 (the container)")
     if args.units:
         options["units"] = args.units
+        flags["units"] = "--units"
     if args.script:
         options["input"] = args.script
+        flags["input"] = "--script"
     if args.density is not None:
+        if not (np.isfinite(args.density) and args.density > 0):
+            raise UsageError(f"--density: got {args.density:g}, expected a positive number "
+                             f"(kg/m^3)")
         options["density"] = args.density
+        flags["density"] = "--density"
     if getattr(args, "mapping", None):
         options["mapping"] = args.mapping
+        flags["mapping"] = "--mapping"
+    if flags and Path(args.input).is_file():
+        cls = resolve(Path(args.input), args.format).cls
+        known = accepted_options(cls)
+        for key, flag in flags.items():
+            if key not in known:
+                raise UsageError(f"{flag}: does not apply to format '{cls.format_name}' "
+                                 f"(a {cls.format_name} input takes "
+                                 f"{_flags_of(known) or 'none of the reader flags'})")
     return options
+
+
+def _flags_of(known):
+    names = {"units": "--units", "input": "--script", "density": "--density",
+             "mapping": "--mapping"}
+    return ", ".join(names[k] for k in known if k in names)
 
 
 def _jsonable(obj):
@@ -99,15 +256,12 @@ def _jsonable(obj):
 
 # ---------------------------------------------------------------- commands
 def cmd_compare(args):
-    snap = _load(args)
-    region = None
-    if args.region:
-        v = _floats(args.region, 6, "--region")
-        region = sg.Box(v[:3], v[3:])
+    (out,) = _targets(args, ("-o", args.output, None))
+    region = sg.Box(*_lo_hi(args.region, "--region")) if args.region else None
     origin = _floats(args.origin, 3, "--origin")
-    formulas = sg.FORMULAS if args.formulas == "all" else tuple(args.formulas.split(","))
-    table = sg.compare(snap, formulas=formulas, region=region, volume=args.volume, origin=origin,
-                       kinematics=args.kinematics)
+    snap = _load(args)
+    table = sg.compare(snap, formulas=args.formulas, region=region, volume=args.volume,
+                       origin=origin, kinematics=args.kinematics)
     reg = region or sg.default_region(snap)
     checks = sg.self_checks(snap)
     report = {
@@ -118,14 +272,13 @@ def cmd_compare(args):
             for n in table.index},
         "checks": checks,
     }
-    out = _out(args.output, args.force)
     if args.json:
         text = json.dumps(_jsonable(report), indent=2)
     elif args.csv:
         text = table.to_csv(float_format="%.9g")
     else:
         text = _text_report(report, table, markdown=args.markdown, origin=origin)
-    _emit(text, out)
+    _emit(text, out, args.force)
 
 
 def _text_report(report, table, markdown=False, origin=(0, 0, 0)):
@@ -162,31 +315,37 @@ def _text_report(report, table, markdown=False, origin=(0, 0, 0)):
     return "\n".join(lines)
 
 
-def _emit(text, out):
+def _emit(text, out, force=False):
+    from stressgrid.output import atomic_output
+
     if out is None:
         sys.stdout.write(text if text.endswith("\n") else text + "\n")
     else:
-        out.write_text(text)
+        with atomic_output(out, force) as tmp:
+            tmp.write_text(text)
         print(f"wrote {out}", file=sys.stderr)
 
 
 def cmd_grid(args):
-    snap = _load(args)
+    from stressgrid.output import atomic_output
+
+    (out,) = _targets(args, ("-o", args.output, (".vti", ".csv", ".parquet", ".h5", ".hdf5")))
     shape = _shape(args.shape)
-    field = sg.grid_stress(snap, args.formula, shape, bounds=_bounds(args.bounds))
-    out = _out(args.output, args.force)
+    bounds = _bounds(args.bounds)
+    snap = _load(args)
+    field = sg.grid_stress(snap, args.formula, shape, bounds=bounds)
     if out is not None:
         suffix = out.suffix.lower()
         if suffix == ".vti":
-            field.to_vtk(out, overwrite=True)
-        elif suffix == ".csv":
-            field.to_frame().to_csv(out, index=False, float_format="%.9g")
-        elif suffix == ".parquet":
-            field.to_frame().to_parquet(out, index=False)
+            field.to_vtk(out, overwrite=args.force)
         elif suffix in (".h5", ".hdf5"):
-            field.to_h5(out, overwrite=True)
+            field.to_h5(out, overwrite=args.force)
         else:
-            raise UsageError(f"-o: {out.name}: expected a .vti, .csv, .parquet or .h5 file name")
+            with atomic_output(out, args.force) as tmp:
+                if suffix == ".csv":
+                    field.to_frame().to_csv(tmp, index=False, float_format="%.9g")
+                else:
+                    field.to_frame().to_parquet(tmp, index=False)
     zz = field.component("zz")[field.count > 0]
     rai = np.where(field.count > 0, field.rai(), -1)
     worst = np.unravel_index(int(np.argmax(rai)), field.shape)
@@ -206,56 +365,77 @@ def cmd_grid(args):
 
 
 def cmd_sweep(args):
-    snap = _load(args)
-    shapes = [_shape(s) for s in args.shapes.split(",")]
+    from stressgrid.output import atomic_output
+
+    out, plot = _targets(args, ("-o", args.output, (".csv",)), ("--plot", args.plot, (".png",)))
+    shapes = [_shape(s, "--shapes") for s in args.shapes.split(",")]
     probes = "center" if args.probe == "center" else [_floats(args.probe, 3, "--probe")]
-    table = sg.sweep(snap, args.formula, shapes, probes=probes, bounds=_bounds(args.bounds))
-    out = _out(args.output, args.force)
+    bounds = _bounds(args.bounds)
+    snap = _load(args)
+    lo, hi = bounds if bounds is not None else snap.extent()
+    if probes != "center" and not all(a <= v <= b for a, v, b in zip(lo, probes[0], hi)):
+        raise UsageError(f"--probe: {args.probe} is outside the grid bounds "
+                         f"[{', '.join(f'{v:.6g}' for v in lo)}] .. "
+                         f"[{', '.join(f'{v:.6g}' for v in hi)}]")
+    table = sg.sweep(snap, args.formula, shapes, probes=probes, bounds=bounds)
     cols = ["shape", "count"] + ["s_" + c for c in COMPONENTS] + ["rai", "whole_region_check"]
     if out is not None:
-        table.to_csv(out, index=False, float_format="%.9g")
+        with atomic_output(out, args.force) as tmp:
+            table.to_csv(tmp, index=False, float_format="%.9g")
         print(f"wrote {out}", file=sys.stderr)
     else:
         print(table[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
-    if args.plot:
+    if plot is not None:
         from stressgrid.output.plots import plot_sweep
-        p = _out(args.plot, args.force)
-        plot_sweep(table, p, overwrite=True)
-        print(f"wrote {p}", file=sys.stderr)
+        plot_sweep(table, plot, overwrite=args.force)
+        print(f"wrote {plot}", file=sys.stderr)
 
 
 def cmd_plot(args):
     from stressgrid.output.plots import plot_slice
 
+    from stressgrid.output.plots import parse_slice
+
+    (out,) = _targets(args, ("-o", args.output, (".png",)))
+    shape = _shape(args.shape)
+    bounds = _bounds(args.bounds)
     snap = _load(args)
-    field = sg.grid_stress(snap, args.formula, _shape(args.shape), bounds=_bounds(args.bounds))
-    out = _out(args.output, args.force)
+    field = sg.grid_stress(snap, args.formula, shape, bounds=bounds)
     if args.isosurface is not None:
-        from stressgrid.output.plots import plot_isosurface
-        plot_isosurface(field, out, args.isosurface, component=args.component, overwrite=True)
+        from stressgrid.output.plots import isosurface_range, plot_isosurface
+
+        lo, hi = isosurface_range(field, args.component)
+        if not lo <= args.isosurface <= hi:
+            raise UsageError(f"--isosurface: {args.isosurface:g} Pa is outside the field's "
+                             f"range of sigma_{args.component} ({lo:.4g} .. {hi:.4g} Pa)")
+        plot_isosurface(field, out, args.isosurface, component=args.component,
+                        overwrite=args.force)
     else:
+        try:
+            parse_slice(args.slice, field.grid)
+        except sg.InputError as exc:
+            raise UsageError(str(exc)) from None
         plot_slice(field, out, component=args.component, slice_=args.slice, style=args.style,
-                   overwrite=True)
+                   overwrite=args.force)
     print(f"wrote {out}", file=sys.stderr)
 
 
 def cmd_series(args):
     from stressgrid._progress import Progress
-    from stressgrid.io import open as _open
     from stressgrid.output.plots import plot_series, plot_slice
 
-    reader = _open(args.input, format=args.format, contacts=args.contacts, walls=args.walls,
-                   **_options(args))
+    out, plot = _targets(args, ("-o", args.output, (".csv",)), ("--plot", args.plot, (".png",)))
     shape = _shape(args.shape)
     if args.bounds in ("follow", "fixed"):
         bounds = args.bounds
     else:
         bounds = _bounds(args.bounds)
-    out = _out(args.output, args.force)
-    plot = _out(args.plot, args.force) if args.plot else None
     movie = Path(args.movie) if args.movie else None
     if movie is not None:
+        if movie.exists() and not movie.is_dir():
+            raise UsageError(f"--movie: {movie} is a file, expected a directory")
         movie.mkdir(parents=True, exist_ok=True)
+    reader = _open_input(args)
 
     def draw(k, snap, field):
         if movie is not None:
@@ -269,23 +449,23 @@ def cmd_series(args):
         table = sg.series(reader, args.formula, shape, bounds=bounds, every=args.every,
                           progress=bar.update, on_field=draw)
     if out is not None:
-        table.to_csv(out, index=False, float_format="%.9g")
+        from stressgrid.output import atomic_output
+
+        with atomic_output(out, args.force) as tmp:
+            table.to_csv(tmp, index=False, float_format="%.9g")
         print(f"wrote {out}", file=sys.stderr)
     else:
         cols = ["frame", "step", "time", "ix", "iy", "iz", "count", "s_zz", "rai"]
         print(table[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     if plot is not None:
-        plot_series(table, plot, component=args.component, overwrite=True)
+        plot_series(table, plot, component=args.component, overwrite=args.force)
         print(f"wrote {plot}", file=sys.stderr)
     if movie is not None:
         print(f"wrote {len(table['frame'].unique())} frames into {movie}/", file=sys.stderr)
 
 
 def cmd_info(args):
-    from stressgrid.io import open as _open
-
-    with _open(args.input, format=args.format, contacts=args.contacts, walls=args.walls,
-               **_options(args)) as reader:
+    with _open_input(args) as reader:
         n = len(reader)
         fmt = type(reader).format_name
         snap = reader[-1]
@@ -321,41 +501,43 @@ def cmd_info(args):
 
 def cmd_convert(args):
     from stressgrid._progress import Progress
-    from stressgrid.io import open as _open
     from stressgrid.io import table as table_io
+    from stressgrid.output.files import check_targets
     from stressgrid.output.vtk import write_contacts, write_particles
 
-    opts = _options(args)
-    reader = _open(args.input, format=args.format, contacts=args.contacts, walls=args.walls,
-                   **opts)
     out = Path(args.output)
-    with reader:
-        suffix = out.suffix.lower()
-        if suffix in (".h5", ".hdf5"):
-            _out(out, args.force)
-            frames = []
-            with Progress(len(reader), "frames", "reading ") as bar:
-                for snap in reader:
-                    frames.append(snap)
-                    bar.update()
-            sg.write(out, frames, overwrite=args.force)
-            print(f"wrote {out} ({len(frames)} frames)", file=sys.stderr)
-            return
-        snap = reader[args.frame]
-    if suffix == ".vtp":
+    suffix = out.suffix.lower()
+    if suffix in (".h5", ".hdf5"):
+        _targets(args, ("-o", out, None))
+    elif suffix == ".vtp":
         cpath = out.with_name(out.stem + "_contacts.vtp")
-        for p in (out, cpath):
-            _out(p, args.force)
-        write_particles(snap, out, overwrite=args.force)
-        write_contacts(snap, cpath, overwrite=args.force)
-        print(f"wrote {out} and {cpath}", file=sys.stderr)
+        _targets(args, ("-o", out, None), ("-o", cpath, None))
     elif suffix == "":
-        files = table_io.write(out, snap, overwrite=args.force,
-                               kind="parquet" if args.parquet else "csv")
-        print("wrote " + ", ".join(map(str, files)), file=sys.stderr)
+        if out.exists() and not out.is_dir():
+            raise UsageError(f"-o: {out} is a file, expected a directory for the tables")
     else:
         raise UsageError(f"-o: {out.name}: expected a .h5 file, a .vtp file or a directory "
                          f"(tables)")
+    with _open_input(args) as reader:
+        if suffix in (".h5", ".hdf5"):
+            with sg.FrameWriter(out, overwrite=args.force) as writer, \
+                    Progress(len(reader), "frames", "converting ") as bar:
+                for snap in reader:
+                    writer.append(snap)
+                    bar.update()
+            print(f"wrote {out} ({len(reader)} frames)", file=sys.stderr)
+            return
+        snap = reader[_frame_index(reader, args.frame)]
+    if suffix == ".vtp":
+        write_particles(snap, out, overwrite=args.force)
+        write_contacts(snap, cpath, overwrite=args.force)
+        print(f"wrote {out} and {cpath}", file=sys.stderr)
+    else:
+        kind = "parquet" if args.parquet else "csv"
+        names = ["particles", "contacts"] + (["walls"] if snap.has_wall_contacts else [])
+        check_targets([out / f"{n}.{kind}" for n in names], args.force)
+        files = table_io.write(out, snap, overwrite=args.force, kind=kind)
+        print("wrote " + ", ".join(map(str, files)), file=sys.stderr)
 
 
 def cmd_formats(args):
@@ -381,15 +563,17 @@ def _input_args(p):
     p.add_argument("--walls", help="wall-contact file, or 'infer' (with --box or planes)")
     p.add_argument("--box", help="x0,y0,z0,x1,y1,z1: the container for --walls infer")
     p.add_argument("--faces", help="which box faces are walls (default xlo,xhi,ylo,yhi,zlo)")
-    p.add_argument("--units", help="units of the dump (LAMMPS styles si, cgs, micro, nano)")
+    p.add_argument("--units", choices=("si", "cgs", "micro", "nano"),
+                   help="units of the dump (LAMMPS styles si, cgs, micro, nano)")
     p.add_argument("--script", help="the engine's input script (to name c_ID[k] columns)")
-    p.add_argument("--density", type=float, help="particle density, for formats without mass")
+    p.add_argument("--density", type=_finite_float,
+                   help="particle density [kg/m^3], for formats without mass")
     p.add_argument("--mapping", help="TOML column mapping for generic tables")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
 
 
 def build_parser():
-    ap = argparse.ArgumentParser(prog="stressgrid", description=__doc__)
+    ap = _Parser(prog="stressgrid", description=__doc__)
     ap.add_argument("--version", action="version", version=f"stressgrid {sg.__version__}")
     ap.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -397,9 +581,10 @@ def build_parser():
     p = sub.add_parser("compare-formulas", help="every formula's tensor and RAI for one region")
     _input_args(p)
     p.add_argument("--region", help="x0,y0,z0,x1,y1,z1 (default: the particles' extent)")
-    p.add_argument("--volume", type=float, help="override the region volume")
+    p.add_argument("--volume", type=_positive_volume, help="override the region volume [m^3]")
     p.add_argument("--origin", default="0,0,0", help="origin of Drescher/De Saxcé (x,y,z)")
-    p.add_argument("--formulas", default="all", help="comma-separated names or 'all'")
+    p.add_argument("--formulas", default="all", type=_formula_list,
+                   help=f"comma-separated names or 'all' ({', '.join(sg.FORMULAS)})")
     p.add_argument("--kinematics", default="auto", choices=("auto", "data", "derived"))
     g = p.add_mutually_exclusive_group()
     g.add_argument("--json", action="store_true")
@@ -412,14 +597,14 @@ def build_parser():
     _input_args(p)
     p.add_argument("--shape", required=True, help="NXxNYxNZ")
     p.add_argument("--bounds", help="x0,y0,z0,x1,y1,z1 (default: the particles' extent)")
-    p.add_argument("--formula", default="bagi")
+    p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
     p.add_argument("-o", "--output", help="out.vti, out.csv, out.parquet or out.h5")
     p.set_defaults(func=cmd_grid)
 
     p = sub.add_parser("sweep", help="grid-resolution sweep at a probe point")
     _input_args(p)
     p.add_argument("--shapes", required=True, help="e.g. 1x1x1,3x3x3,5x5x5")
-    p.add_argument("--formula", default="bagi")
+    p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
     p.add_argument("--probe", default="center", help="'center' or x,y,z")
     p.add_argument("--bounds")
     p.add_argument("-o", "--output", help="table (.csv)")
@@ -430,11 +615,12 @@ def build_parser():
     _input_args(p)
     p.add_argument("--shape", required=True)
     p.add_argument("--bounds")
-    p.add_argument("--formula", default="bagi")
+    p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
     p.add_argument("--component", default="zz", choices=COMPONENTS)
-    p.add_argument("--slice", default="y", help="AXIS=VALUE, or AXIS for the middle")
+    p.add_argument("--slice", default="y", type=_slice,
+                   help="AXIS=VALUE, or AXIS for the middle")
     p.add_argument("--style", default="contour", choices=("contour", "zebra"))
-    p.add_argument("--isosurface", type=float, metavar="VALUE",
+    p.add_argument("--isosurface", type=_finite_float, metavar="VALUE",
                    help="a 3-D view of the surface sigma_COMPONENT = VALUE (Pa) instead of a slice")
     p.add_argument("-o", "--output", required=True)
     p.set_defaults(func=cmd_plot)
@@ -442,13 +628,13 @@ def build_parser():
     p = sub.add_parser("series", help="grid stress over the frames of a run")
     _input_args(p)
     p.add_argument("--shape", required=True)
-    p.add_argument("--formula", default="bagi")
+    p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
     p.add_argument("--bounds", default="follow",
                    help="follow (each frame's particles), fixed (the first frame's) or "
                         "x0,y0,z0,x1,y1,z1")
-    p.add_argument("--every", type=int, default=1, help="use every k-th frame")
+    p.add_argument("--every", type=_positive_int, default=1, help="use every k-th frame")
     p.add_argument("--component", default="zz", choices=COMPONENTS)
-    p.add_argument("--slice", default="y", help="slice of the --movie images")
+    p.add_argument("--slice", default="y", type=_slice, help="slice of the --movie images")
     p.add_argument("-o", "--output", help="series table (.csv)")
     p.add_argument("--plot", help="figure of the central column against time (.png)")
     p.add_argument("--movie", help="a directory for one slice image per frame")
@@ -486,7 +672,11 @@ def _split_inputs(args):
 
 def main(argv=None):
     ap = build_parser()
-    args = ap.parse_args(argv)
+    argv = _join_number_lists(list(sys.argv[1:] if argv is None else argv))
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as exc:        # usage errors (exit 2), --help and --version (exit 0)
+        return exc.code
     try:
         if hasattr(args, "input"):
             _split_inputs(args)
@@ -494,13 +684,51 @@ def main(argv=None):
     except UsageError as exc:
         if args.debug:
             raise
-        print(f"stressgrid: error: {exc}", file=sys.stderr)
+        print(f"stressgrid: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except (sg.InputError, OSError) as exc:
         if args.debug:
             raise
-        print(f"stressgrid: error: {str(exc).splitlines()[0]}", file=sys.stderr)
+        if isinstance(exc, BrokenPipeError):
+            return _closed_pipe()
+        print(f"stressgrid: error: {_one_line(exc)}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        if args.debug:
+            raise
+        print("stressgrid: interrupted; no output was written under its final name",
+              file=sys.stderr)
+        return 130
+    except MemoryError:
+        if args.debug:
+            raise
+        print("stressgrid: error: out of memory (a smaller grid, or fewer frames at once)",
+              file=sys.stderr)
+        return 1
+    except Exception as exc:         # a bug: one line, not a traceback, and how to see it
+        if args.debug:
+            raise
+        print(f"stressgrid: internal error: {type(exc).__name__}: {_one_line(exc)} (run with "
+              f"--debug for the traceback, and please report it)", file=sys.stderr)
+        return 1
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        return _closed_pipe()
+    return 0
+
+
+def _one_line(exc):
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _closed_pipe():
+    """The reader of our output went away (``stressgrid info ... | head``): stop quietly."""
+    import os
+
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
     return 0
 
 

@@ -6,12 +6,13 @@ import numpy as np
 import pandas as pd
 
 from . import _kernels as K
-from .errors import InputError
+from .errors import ArgumentTypeError, InputError
 from .field import COMPONENTS, StressField
-from .formulas import resolve_formulas
-from .geometry import Box, Grid, Region, _vec3
+from .formulas import one_formula, resolve_formulas
+from .geometry import Box, Grid, Region, _vec3, show
 from .kinematics import contact_sums
 from .measures import asymmetry, rai
+from .snapshot import Snapshot
 from .sums import partial_sums
 
 __all__ = ["stress", "grid_stress", "compare", "sweep", "default_region", "self_checks",
@@ -34,16 +35,52 @@ def _region(snap, region):
         lo, hi = region
         return Box(lo, hi)
     except (TypeError, ValueError):
-        raise InputError(f"region: got {region!r}, expected a Box, a Region or (lo, hi)") from None
+        raise ArgumentTypeError(f"region: got {show(region)}, expected a Box, a Region or "
+                                f"(lo, hi)") from None
 
 
 def _volume(volume):
     if volume is None:
         return None
-    v = float(volume)
-    if not (np.isfinite(v) and v > 0):
-        raise InputError(f"volume: got {volume!r}, expected a positive number")
+    try:
+        v = float(volume)
+    except (TypeError, ValueError):
+        raise ArgumentTypeError(f"volume: got {show(volume)}, expected a positive number "
+                                f"(m^3)") from None
+    if isinstance(volume, bool) or not (np.isfinite(v) and v >= np.finfo(float).tiny):
+        raise InputError(f"volume: got {show(volume)}, expected a positive, finite number "
+                         f"(m^3) of at least {np.finfo(float).tiny:.3g}")
     return v
+
+
+def _check_snapshot(snap, name="snap"):
+    if not isinstance(snap, Snapshot):
+        hint = " (read a file with stressgrid.read(path) first)" \
+            if isinstance(snap, (str, bytes)) or hasattr(snap, "__fspath__") else ""
+        raise ArgumentTypeError(f"{name}: got {show(snap)}, expected a stressgrid.Snapshot"
+                                f"{hint}")
+    if snap.n_particles == 0:
+        src = dict(snap.meta).get("source") or {}
+        files = src.get("files") or []
+        where = f"{files[0]}" + (f" (timestep {snap.meta['step']})" if snap.meta.get("step")
+                                 is not None else "") if files else name
+        raise InputError(f"{where}: the frame holds no particles (its stress is undefined)")
+
+
+def _finite(sigma, what):
+    """Refuse a tensor that overflowed (never print inf or NaN as a stress)."""
+    if not np.all(np.isfinite(sigma)):
+        raise InputError(f"{what}: the stress is not finite (the sums overflowed: forces, "
+                         f"lengths or 1/volume too large)")
+    return sigma
+
+
+def _not_empty(ps, reg):
+    if ps.scalars[:, K.C_COUNT].sum() == 0:
+        where = (f"[{', '.join(f'{v:g}' for v in reg.lo)}] .. "
+                 f"[{', '.join(f'{v:g}' for v in reg.hi)}]") if isinstance(reg, Box) else \
+            f"'{getattr(reg, 'name', 'region')}'"
+        raise InputError(f"region {where} holds no particles (its stress is undefined)")
 
 
 def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
@@ -76,14 +113,16 @@ def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kine
     >>> sg.stress(snap, "bagi", volume=8.0)[0, 0]
     np.float64(-1.25)
     """
-    (name,) = resolve_formulas(formula)
+    _check_snapshot(snap)
+    name = one_formula(formula)
     reg = _region(snap, region)
+    v = _volume(volume)
     ps = partial_sums(snap, reg, origin=origin, formulas=(name,), kinematics=kinematics,
                       kinetic=kinetic)
-    v = _volume(volume)
-    sigma = ps.sigma(name, volume=v)[0]
+    _not_empty(ps, reg)
+    sigma = _finite(ps.sigma(name, volume=v)[0], name)
     if kinetic:
-        return sigma, ps.kinetic(volume=v)[0]
+        return sigma, _finite(ps.kinetic(volume=v)[0], "kinetic")
     return sigma
 
 
@@ -125,11 +164,17 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
     >>> bool(np.allclose(field.total(), sg.stress(snap, "bagi")))
     True
     """
+    _check_snapshot(snap)
     names = resolve_formulas(formula)
     grid = _grid(snap, shape, bounds)
     ps = partial_sums(snap, grid, origin=origin, formulas=names, kinematics=kinematics,
                       kinetic=kinetic)
+    if ps.scalars[:, K.C_COUNT].sum() == 0:
+        raise InputError(f"grid bounds [{', '.join(f'{v:g}' for v in grid.lo)}] .. "
+                         f"[{', '.join(f'{v:g}' for v in grid.hi)}]: no particle is inside")
     fields = {n: StressField(ps, n, kinetic=kinetic) for n in names}
+    for n, f in fields.items():
+        _finite(f.sigma, n)
     if isinstance(formula, str) and formula != "all":
         return fields[names[0]]
     return fields
@@ -167,13 +212,15 @@ def compare(snap, formulas="all", region=None, volume=None, origin=(0.0, 0.0, 0.
     >>> float(table.loc["weber", "s_xx"])
     -1.25
     """
+    _check_snapshot(snap)
     names = resolve_formulas(formulas)
     reg = _region(snap, region)
-    ps = partial_sums(snap, reg, origin=origin, formulas=names, kinematics=kinematics)
     v = _volume(volume)
+    ps = partial_sums(snap, reg, origin=origin, formulas=names, kinematics=kinematics)
+    _not_empty(ps, reg)
     rows = []
     for n in names:
-        s = ps.sigma(n, volume=v)[0]
+        s = _finite(ps.sigma(n, volume=v)[0], n)
         row = {"formula": n}
         row.update({"s_" + c: s.ravel()[k] for k, c in enumerate(COMPONENTS)})
         row["rai"] = float(rai(s))
@@ -212,7 +259,18 @@ def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0,
 
     Returns a tidy DataFrame, one row per (shape, probe).
     """
-    (name,) = resolve_formulas(formula)
+    _check_snapshot(snap)
+    name = one_formula(formula)
+    if isinstance(shapes, (str, bytes)) or isinstance(shapes, Grid):
+        raise ArgumentTypeError(f"shapes: got {show(shapes)}, expected a list of grid shapes "
+                                f"such as [(1, 1, 1), (3, 3, 3)]")
+    try:
+        shapes = list(shapes)
+    except TypeError:
+        raise ArgumentTypeError(f"shapes: got {show(shapes)}, expected a list of grid "
+                                f"shapes") from None
+    if not shapes:
+        raise InputError("shapes: the list is empty, expected one or more grid shapes")
     if bounds is None:
         lo, hi = snap.extent()
     else:
@@ -263,9 +321,9 @@ def series(frames, formula, shape, bounds="follow", every=1, origin=(0.0, 0.0, 0
 
     Returns a tidy DataFrame: one row per (frame, cell).
     """
-    (name,) = resolve_formulas(formula)
-    if int(every) < 1:
-        raise InputError(f"every: got {every!r}, expected a positive integer")
+    name = one_formula(formula)
+    if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
+        raise InputError(f"every: got {show(every)}, expected a positive integer")
     indices = range(0, len(frames), int(every))
     fixed = None
     if not isinstance(bounds, str):

@@ -36,3 +36,8 @@ class ReadError(InputError):
 
 class UnknownFormatError(InputError):
     """The format of a file could not be determined, or the name given is not known."""
+
+
+class ArgumentTypeError(InputError, TypeError):
+    """An argument of a stressgrid function has the wrong type (a string where a Snapshot is
+    expected, ``None``, a boolean in a grid shape); both an InputError and a TypeError."""

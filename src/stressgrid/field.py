@@ -140,18 +140,13 @@ class StressField:
 
     def to_h5(self, path, overwrite=False):
         """Write the field to HDF5 (layout in docs/formats.md, "Grid fields")."""
-        import os
         from pathlib import Path
 
         import h5py
 
-        from .errors import InputError
+        from .output.files import atomic_output
 
-        p = Path(path)
-        if p.exists() and not overwrite:
-            raise InputError(f"{p}: exists; not overwritten (use overwrite=True / --force)")
-        tmp = p.with_name(p.name + ".part")
-        with h5py.File(tmp, "w") as f:
+        with atomic_output(path, overwrite) as tmp, h5py.File(tmp, "w") as f:
             f.attrs["format"] = "stressgrid-field"
             f.attrs["schema_version"] = 1
             f.attrs["formula"] = self.formula
@@ -164,8 +159,7 @@ class StressField:
                                ("coordination", self.coordination), ("fabric", self.fabric),
                                ("rai", self.rai()), ("centers", self.centers)):
                 f.create_dataset(name, data=data, compression="gzip")
-        os.replace(tmp, p)
-        return p
+        return Path(path)
 
     def to_vtk(self, path, overwrite=False):
         """Write the field as VTK image data (``.vti``); see :func:`stressgrid.output.vtk`."""

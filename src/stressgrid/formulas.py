@@ -23,7 +23,7 @@ desaxce2   ``S_in + S_ex - MA - T^T``
 
 from __future__ import annotations
 
-from .errors import InputError
+from .errors import ArgumentTypeError, InputError
 
 __all__ = ["FORMULAS", "ADDITIVE", "NEEDS", "ORIGIN_DEPENDENT", "code", "resolve_formulas"]
 
@@ -46,10 +46,20 @@ def resolve_formulas(formulas) -> tuple:
     """Normalise ``"all"``, one name, or a sequence of names into a tuple of known names."""
     if formulas is None or (isinstance(formulas, str) and formulas == "all"):
         return FORMULAS
-    names = (formulas,) if isinstance(formulas, str) else tuple(formulas)
+    if isinstance(formulas, str):
+        names = (formulas,)
+    else:
+        try:
+            names = tuple(formulas)
+        except TypeError:
+            raise ArgumentTypeError(f"formula: got a {type(formulas).__name__}, expected a "
+                                    f"name, a list of names or 'all'") from None
     out = []
     for name in names:
-        key = str(name).strip().lower().replace("-", "").replace("_", "").replace("é", "e")
+        if not isinstance(name, str):
+            raise ArgumentTypeError(f"formula: got a {type(name).__name__} ({name!r}), "
+                                    f"expected a name of {', '.join(FORMULAS)}")
+        key = name.strip().lower().replace("-", "").replace("_", "").replace("é", "e")
         if key not in FORMULAS:
             raise InputError(f"formula: unknown name {name!r}, expected one of "
                              f"{', '.join(FORMULAS)} (or 'all')")
@@ -58,6 +68,17 @@ def resolve_formulas(formulas) -> tuple:
     if not out:
         raise InputError(f"formula: none given, expected one or more of {', '.join(FORMULAS)}")
     return tuple(out)
+
+
+def one_formula(formula) -> str:
+    """The one formula name a single-formula function takes (``"bagi"``; not a list)."""
+    if not isinstance(formula, str) or formula == "all":
+        from .geometry import show
+
+        raise ArgumentTypeError(f"formula: got {show(formula)}, expected one name of "
+                                f"{', '.join(FORMULAS)}")
+    (name,) = resolve_formulas(formula)
+    return name
 
 
 def code(name: str) -> int:

@@ -12,10 +12,46 @@ from .errors import InputError
 __all__ = ["Box", "Region", "Grid", "wrap_into"]
 
 
+def _max_cells() -> int:
+    """How many grid cells fit: their partial sums (82 float64 each, about 0.7 kB) and the
+    fields made from them in at most half the machine's memory."""
+    import os
+
+    try:
+        memory = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        memory = 8 << 30
+    return int(memory // 2 // (2 * 82 * 8))
+
+
+MAX_CELLS = _max_cells()
+
+
+def show(value) -> str:
+    """A value as a user reads it: numbers plainly (``6.5``, not ``np.float64(6.5)``)."""
+    if isinstance(value, np.ndarray):
+        return repr(value.tolist()) if value.size <= 12 else f"an array of shape {value.shape}"
+    if isinstance(value, np.generic):
+        return repr(value.item())
+    if isinstance(value, (list, tuple)):
+        inner = ", ".join(show(v) for v in value)
+        return f"[{inner}]" if isinstance(value, list) else f"({inner}{',' if len(value) == 1 else ''})"
+    if isinstance(value, str):
+        return repr(value)
+    if value is None or isinstance(value, (bool, int, float)):
+        return repr(value)
+    return f"a {type(value).__name__}"
+
+
 def _vec3(value, name) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64)
+    if isinstance(value, (str, bytes)):
+        raise InputError(f"{name}: got {show(value)}, expected 3 finite numbers")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: got {show(value)}, expected 3 finite numbers") from None
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise InputError(f"{name}: got {value!r}, expected 3 finite numbers")
+        raise InputError(f"{name}: got {show(value)}, expected 3 finite numbers")
     return arr
 
 
@@ -81,8 +117,13 @@ class Region:
     def __post_init__(self):
         if not callable(self.test):
             raise InputError("Region: the membership test must be callable")
-        if not (np.isfinite(self.volume) and self.volume > 0):
-            raise InputError(f"Region: volume {self.volume!r} must be a positive number")
+        try:
+            v = float(self.volume)
+        except (TypeError, ValueError):
+            v = float("nan")
+        if isinstance(self.volume, bool) or not (np.isfinite(v) and v >= np.finfo(float).tiny):
+            raise InputError(f"Region: volume {show(self.volume)} must be a positive, finite "
+                             f"number")
 
     def contains(self, x: np.ndarray) -> np.ndarray:
         inside = np.asarray(self.test(x), dtype=bool)
@@ -112,12 +153,22 @@ class Grid:
         if not np.all(hi > lo):
             raise InputError(f"grid bounds: hi {hi.tolist()} must exceed lo {lo.tolist()} "
                              f"on every axis")
+        bad = InputError(f"grid shape: got {show(shape)}, expected 3 positive integers")
+        if isinstance(shape, (str, bytes)):
+            raise bad
         try:
-            shp = tuple(int(s) for s in shape)
-        except (TypeError, ValueError):
-            raise InputError(f"grid shape: got {shape!r}, expected 3 positive integers") from None
-        if len(shp) != 3 or min(shp) < 1 or any(int(s) != s for s in shape):
-            raise InputError(f"grid shape: got {shape!r}, expected 3 positive integers")
+            items = list(shape)
+            if any(isinstance(s, (bool, np.bool_, str, bytes)) for s in items):
+                raise bad
+            shp = tuple(int(s) for s in items)
+        except (TypeError, ValueError, OverflowError):
+            raise bad from None
+        if len(shp) != 3 or min(shp) < 1 or any(int(s) != s for s in items):
+            raise bad
+        cells = int(np.prod(shp, dtype=object))
+        if cells > MAX_CELLS:
+            raise InputError(f"grid shape: {'x'.join(map(str, shp))} is {cells:,} cells, more "
+                             f"than the {MAX_CELLS:,} whose sums fit in this machine's memory")
         object.__setattr__(self, "lo", lo)
         object.__setattr__(self, "hi", hi)
         object.__setattr__(self, "shape", shp)

@@ -14,7 +14,8 @@ import pandas as pd
 
 from .errors import InputError
 
-__all__ = ["Snapshot", "PARTICLE_COLUMNS", "CONTACT_COLUMNS", "WALL_COLUMNS"]
+__all__ = ["Snapshot", "PARTICLE_COLUMNS", "CONTACT_COLUMNS", "WALL_COLUMNS", "check_range",
+           "VALUE_LIMIT"]
 
 PARTICLE_COLUMNS = (
     "id", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "ax", "ay", "az",
@@ -55,17 +56,31 @@ def _as_columns(table, what: str) -> dict:
     return cols
 
 
+#: the largest magnitude of any value: beyond it the formulas' products and sums (force x
+#: length, summed over millions of contacts) could overflow to inf
+VALUE_LIMIT = 1e100
+
+
+def check_range(arr, where, name, ids=None):
+    """Raise :class:`InputError` at the first value of ``arr`` that is NaN, inf or beyond
+    :data:`VALUE_LIMIT` (``where``: the file or table named in the message)."""
+    bad = ~(np.abs(arr) <= VALUE_LIMIT)
+    if bad.any():
+        row = int(np.flatnonzero(bad)[0])
+        label = f" (particle id {int(ids[row])})" if ids is not None else ""
+        v = float(arr[row])
+        expected = ("a finite number" if not np.isfinite(v) else
+                    f"|value| <= {VALUE_LIMIT:g} (larger values overflow the stress sums)")
+        raise InputError(f"{where}: column '{name}' row {row}{label} is {v:g}, expected "
+                         f"{expected}")
+
+
 def _float_col(cols: dict, name: str, what: str, ids=None) -> np.ndarray:
     try:
         arr = np.asarray(cols[name], dtype=np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{what}: column '{name}' is not numeric") from None
-    bad = ~np.isfinite(arr)
-    if bad.any():
-        row = int(np.flatnonzero(bad)[0])
-        label = f" (particle id {int(ids[row])})" if ids is not None else ""
-        raise InputError(
-            f"{what}: column '{name}' row {row}{label} is {arr[row]}, expected a finite number")
+    check_range(arr, what, name, ids)
     return arr
 
 

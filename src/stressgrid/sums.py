@@ -24,9 +24,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels as K
-from .errors import InputError
+from .errors import ArgumentTypeError, InputError
 from .formulas import NEEDS, code, resolve_formulas
-from .geometry import Box, Grid, Region, _vec3, wrap_into
+from .geometry import Box, Grid, Region, _vec3, show, wrap_into
 from .kinematics import kinematics as _kinematics
 
 __all__ = ["PartialSums", "partial_sums", "cell_membership"]
@@ -183,6 +183,15 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
     kinetic : bool
         Also sum momentum and ``m v ⊗ v`` for the kinetic term.
     """
+    from .snapshot import Snapshot
+
+    if not isinstance(snap, Snapshot):
+        raise ArgumentTypeError(f"snap: got {show(snap)}, expected a stressgrid.Snapshot")
+    if not isinstance(target, (Grid, Box, Region)):
+        raise ArgumentTypeError(f"target: got {show(target)}, expected a Grid, Box or Region")
+    if not isinstance(kinematics, str) or kinematics not in ("auto", "data", "derived"):
+        raise InputError(f"kinematics: got {show(kinematics)}, expected 'auto', 'data' or "
+                         f"'derived'")
     names = resolve_formulas(formulas)
     terms = set()
     for n in names:

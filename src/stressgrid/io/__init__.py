@@ -9,10 +9,12 @@ adds one (third parties may also use the ``stressgrid.readers`` entry-point grou
 
 from __future__ import annotations
 
+from os import PathLike
 from pathlib import Path
 
 from ..errors import InputError
 from . import hdf5, lammps, liggghts, mercury, paraellip3d, table, yade  # noqa: F401  (registers the built-in formats)
+from ._common import refuse_compressed
 from ._registry import register_reader, registry, resolve
 from .base import Frames, Reader
 from .hdf5 import FrameWriter
@@ -41,9 +43,17 @@ def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # 
     ...     len(frames), frames[-1].n_contacts
     (1, 1224)
     """
+    if isinstance(path, (list, tuple)) or not isinstance(path, (str, PathLike)):
+        from ..errors import ArgumentTypeError
+        from ..geometry import show
+
+        raise ArgumentTypeError(f"path: got {show(path)}, expected a file name (str or Path)")
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: no such file")
+    if p.is_dir():
+        raise InputError(f"{p}: is a directory, expected a file")
+    refuse_compressed(p)
     infer = {k: options.pop(k) for k in ("planes", "box", "faces", "tolerance") if k in options}
     if infer and walls != "infer":
         raise InputError(f"{', '.join(infer)}: only used with walls='infer'")

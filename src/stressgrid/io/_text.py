@@ -228,6 +228,22 @@ def index_frames(path):
         lines = [1]
         for a, b in zip(offsets[:-1], offsets[1:]):
             lines.append(lines[-1] + mm[a:b].count(b"\n"))
+        # frames in time order: a timestep below the one before is a damaged or mixed file
+        prev = None
+        for k, off in enumerate(offsets):
+            at = mm.find(b"ITEM: TIMESTEP", off)
+            words = mm[at + 14:at + 80].split()
+            try:
+                step = int(words[0])
+            except (ValueError, IndexError):
+                continue        # read_dump_frame reports a bad timestep with its line
+            if prev is not None and step < prev:
+                line = lines[k] + mm[off:at].count(b"\n") + 1
+                raise ReadError(p, f"timestep {step} follows timestep {prev}: frames out of "
+                                   f"order", line=line,
+                                expected="increasing timesteps (two runs appended to one file, "
+                                         "or a reset_timestep? split the file by run)")
+            prev = step
     return np.asarray(offsets, dtype=np.int64), np.asarray(lines, dtype=np.int64)
 
 
@@ -252,6 +268,7 @@ def read_dump_frame(path, index, k) -> DumpFrame:
     hi = np.zeros(3)
     names = kind = None
     offset = 0
+    count_at = 0
 
     def bad(msg, at, expected=None):
         raise ReadError(p, msg, line=base_line + at, expected=expected)
@@ -284,12 +301,16 @@ def read_dump_frame(path, index, k) -> DumpFrame:
             offset += len(lines[pos + 1]) + 1
             pos += 2
         elif item in ("NUMBER OF ATOMS", "NUMBER OF ENTRIES"):
-            n = value(pos + 1, int, "count (integer)")
+            n = value(pos + 1, int, f"{item.lower()} (an integer count)")
+            if n < 0:
+                bad(f"{item.lower()} is {n}", pos + 1, expected="a count >= 0")
+            count_at = pos + 1
             offset += len(lines[pos + 1]) + 1
             pos += 2
         elif item.startswith("BOX BOUNDS"):
             flags = item.split()[2:]
             bflags = [f for f in flags if f not in ("xy", "xz", "yz")]
+            triclinic = len(bflags) != len(flags)
             if len(bflags) == 3:
                 boundary = tuple(bflags)
             for a in range(3):
@@ -299,6 +320,9 @@ def read_dump_frame(path, index, k) -> DumpFrame:
                     lo[a], hi[a] = vals[0], vals[1]
                 except (ValueError, IndexError):
                     bad("a box-bounds line is not two numbers", at, expected="lo hi [tilt]")
+                if triclinic and len(vals) > 2 and vals[2] != 0.0:
+                    bad(f"a triclinic box (tilt {vals[2]:g}); stressgrid reads orthogonal boxes "
+                        f"only", at, expected="tilt factors xy xz yz of 0")
                 offset += len(lines[at]) + 1
             pos += 4
         elif item.startswith("ATOMS") or item.startswith("ENTRIES"):
@@ -314,5 +338,12 @@ def read_dump_frame(path, index, k) -> DumpFrame:
         bad("the frame has no ATOMS or ENTRIES item", 0, expected="ITEM: ATOMS <columns>")
     if step is None or n is None:
         bad("the frame lacks its TIMESTEP or NUMBER OF item", 0)
+    # every field is at least one character and one separator: refuse a count the bytes
+    # that follow cannot hold before allocating its array (a short block that fits in memory
+    # is read, and reported truncated at its last line)
+    room = end - (start + data_offset)
+    if n * 2 * len(names) > room + 1 and n * len(names) * 8 > PIECE_BYTES:
+        bad(f"NUMBER OF {kind} says {n:,} rows of {len(names)} fields, but only {room:,} bytes "
+            f"follow", count_at, expected=f"at most {room // (2 * len(names)):,} rows")
     data = _parse_region(p, start + data_offset, end, len(names), n, step, first_data_line, names)
     return DumpFrame(step, time, n, kind, boundary, lo, hi, names, data, units)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 from ..errors import InputError
+from ._common import refuse_compressed
 
 __all__ = ["Reader", "Frames"]
 
@@ -29,6 +31,28 @@ class Frames:
             yield self.reader[k]
 
 
+def accepted_options(cls) -> list:
+    """The keyword options a reader class takes (besides path, contacts and walls)."""
+    names = []
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        for name, par in inspect.signature(init).parameters.items():
+            if par.kind in (par.POSITIONAL_OR_KEYWORD, par.KEYWORD_ONLY) and name not in \
+                    ("self", "path", "contacts", "walls") and name not in names:
+                names.append(name)
+    return names
+
+
+def unknown_options_message(cls, options) -> str:
+    fmt = cls.format_name or cls.__name__
+    known = accepted_options(cls)
+    return (f"option{'s' if len(options) > 1 else ''} {', '.join(sorted(options))} "
+            f"{'do' if len(options) > 1 else 'does'} not apply to format '{fmt}' (it takes: "
+            f"{', '.join(known) if known else 'no options'})")
+
+
 class Reader:
     """Base class of all readers.
 
@@ -51,6 +75,13 @@ class Reader:
             else None
         if self.walls_path is not None and not self.walls_path.exists():
             raise InputError(f"{self.walls_path}: no such file")
+        if options:
+            raise InputError(unknown_options_message(type(self), options))
+        for f in (self.path, self.contacts_path, self.walls_path):
+            if f is not None:
+                if f.is_dir():
+                    raise InputError(f"{f}: is a directory, expected a file")
+                refuse_compressed(f)
         self.options = options
         self._n = None
         self.infer_walls = None     # set by stressgrid.open for walls="infer": planes/box/faces
@@ -102,6 +133,24 @@ class Reader:
     def __iter__(self):
         for k in range(self.n_frames):
             yield self._frame(k)
+
+    def _table_files(self) -> dict:
+        """Which file each table of a Snapshot comes from (names the file in errors)."""
+        return {"particles": self.path, "contacts": self.contacts_path,
+                "wall_contacts": self.walls_path}
+
+    def _snapshot(self, particles, contacts=None, wall_contacts=None, where="", **kw):
+        """Build the frame's Snapshot; a validation error names the file the bad table came
+        from (and ``where``: the timestep or frame) before the table's own message."""
+        from ..snapshot import Snapshot
+
+        try:
+            return Snapshot(particles, contacts, wall_contacts, **kw)
+        except InputError as exc:
+            text = str(exc)
+            files = self._table_files()
+            path = files.get(text.split(":", 1)[0]) or self.path
+            raise InputError(f"{path}{where}: {text}") from None
 
     def close(self):
         pass

@@ -19,6 +19,7 @@ import h5py
 import numpy as np
 
 from ..errors import InputError, ReadError
+from ..output.files import check_target, publish, temporary_name
 from ..snapshot import Snapshot
 from ._registry import register_reader
 from .base import Reader
@@ -41,9 +42,10 @@ def _write_table(group, name, df):
 class FrameWriter:
     """Append snapshots, one frame each, to a new stressgrid HDF5 file.
 
-    The file is written as ``<name>.part`` and renamed when the writer is closed, so a run that
-    dies leaves no half file under the final name; an existing file is refused unless
-    ``overwrite``.
+    The file is written under a hidden temporary name beside ``path`` and published under
+    ``path`` by :meth:`close` (atomically; an existing file is refused unless ``overwrite``, also
+    when another process created it meanwhile). :meth:`abort` (and leaving a ``with`` block by an
+    exception) discards it, so a failed write leaves nothing under the final name.
 
     Examples
     --------
@@ -57,11 +59,13 @@ class FrameWriter:
     """
 
     def __init__(self, path, overwrite=False):
-        self.path = Path(path)
-        if self.path.exists() and not overwrite:
-            raise InputError(f"{self.path}: exists; not overwritten (use overwrite=True / --force)")
-        self.tmp = self.path.with_name(self.path.name + ".part")
-        self.file = h5py.File(self.tmp, "w")
+        self.path = check_target(path, overwrite)
+        self.overwrite = overwrite
+        self.tmp = temporary_name(self.path)
+        try:
+            self.file = h5py.File(self.tmp, "w")
+        except OSError as exc:
+            raise InputError(f"{self.path}: cannot create the file ({exc})") from None
         self.file.attrs["format"] = "stressgrid"
         self.file.attrs["schema_version"] = SCHEMA_VERSION
         self.file.attrs["n_frames"] = 0
@@ -89,16 +93,27 @@ class FrameWriter:
         self.file.flush()
 
     def close(self):
+        """Close the file and publish it under its final name (the frames appended so far)."""
         if self.file is not None:
             self.file.close()
             self.file = None
-            self.tmp.replace(self.path)
+            publish(self.tmp, self.path, self.overwrite)
+
+    def abort(self):
+        """Close and discard the file: nothing appears under the final name."""
+        if self.file is not None:
+            self.file.close()
+            self.file = None
+            self.tmp.unlink(missing_ok=True)
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
         return False
 
 
@@ -111,16 +126,52 @@ def write(path, snapshots, overwrite=False):
     return Path(path)
 
 
-def _read_table(group):
-    cols = json.loads(group.attrs["columns"])
+def _read_table(path, group):
+    """One table of a frame; anything missing or malformed is a ReadError naming the object."""
+    where = group.name
+    if "columns" not in group.attrs:
+        raise ReadError(path, f"{where}: attribute 'columns' is missing",
+                        expected="a JSON list of the table's column names")
+    try:
+        cols = json.loads(group.attrs["columns"])
+    except (TypeError, ValueError):
+        raise ReadError(path, f"{where}: attribute 'columns' is not JSON",
+                        expected="a JSON list of column names") from None
+    if not isinstance(cols, list) or not all(isinstance(c, str) for c in cols):
+        raise ReadError(path, f"{where}: attribute 'columns' is {cols!r}",
+                        expected="a JSON list of column names")
     out = {}
     for c in cols:
+        if c not in group or not isinstance(group[c], h5py.Dataset):
+            raise ReadError(path, f"{where}/{c}: dataset is missing",
+                            expected=f"one dataset per column of {where}")
         data = group[c][()]
+        if np.ndim(data) != 1:
+            raise ReadError(path, f"{where}/{c}: has shape {np.shape(data)}",
+                            expected="a 1-D dataset")
         if data.dtype.kind in "OS":
             data = np.asarray([v.decode() if isinstance(v, bytes) else v for v in data],
                               dtype=object)
         out[c] = data
     return out
+
+
+def _group(path, parent, name):
+    if name not in parent or not isinstance(parent[name], h5py.Group):
+        raise ReadError(path, f"{parent.name.rstrip('/')}/{name}: group is missing",
+                        expected="stressgrid's frame layout (docs/formats.md)")
+    return parent[name]
+
+
+def _attr(path, group, name, size=None):
+    if name not in group.attrs:
+        raise ReadError(path, f"{group.name}: attribute '{name}' is missing",
+                        expected="stressgrid's frame layout (docs/formats.md)")
+    value = np.asarray(group.attrs[name])
+    if size is not None and value.shape != (size,):
+        raise ReadError(path, f"{group.name}: attribute '{name}' has shape {value.shape}",
+                        expected=f"{size} values")
+    return value
 
 
 @register_reader("h5", extensions=(".h5", ".hdf5"), sniff=lambda head, path: head[:8] == MAGIC,
@@ -145,6 +196,9 @@ class H5Reader(Reader):
             if version > SCHEMA_VERSION:
                 raise ReadError(self.path, f"schema version {version} is newer than this "
                                            f"stressgrid reads ({SCHEMA_VERSION})")
+            if not isinstance(f["frames"], h5py.Group):
+                raise ReadError(self.path, "/frames is not a group",
+                                expected="stressgrid's layout (docs/formats.md)")
             self._names = sorted(f["frames"])
         if not self._names:
             raise ReadError(self.path, "holds no frames")
@@ -154,22 +208,35 @@ class H5Reader(Reader):
 
     def _read_frame(self, k):
         name = self._names[k]
-        with h5py.File(self.path, "r") as f:
-            g = f["frames"][name]
-            meta = {"periodic": tuple(bool(b) for b in g.attrs["periodic"]),
-                    "walls": bool(g.attrs.get("walls", False)),
-                    "source": {"format": "h5", "files": [str(self.path)], "frame": k,
-                               "written_from": json.loads(g.attrs.get("source", "{}"))}}
-            if "domain_lo" in g.attrs:
-                meta["domain"] = (np.asarray(g.attrs["domain_lo"]),
-                                  np.asarray(g.attrs["domain_hi"]))
-            for key in ("time", "step"):
-                if key in g.attrs:
-                    meta[key] = g.attrs[key].item()
-            particles = _read_table(g["particles"])
-            cts = _read_table(g["contacts"])
-            wcs = _read_table(g["wall_contacts"]) if "wall_contacts" in g else None
-            gravity = np.asarray(g.attrs["gravity"])
+        try:
+            f = h5py.File(self.path, "r")
+        except OSError as exc:
+            raise ReadError(self.path, f"not a readable HDF5 file ({exc})") from None
+        try:
+            with f:
+                g = _group(self.path, f["frames"], name)
+                try:
+                    written_from = json.loads(g.attrs.get("source", "{}"))
+                except (TypeError, ValueError):
+                    written_from = {}
+                meta = {"periodic": tuple(bool(b) for b in _attr(self.path, g, "periodic", 3)),
+                        "walls": bool(g.attrs.get("walls", False)),
+                        "source": {"format": "h5", "files": [str(self.path)], "frame": k,
+                                   "written_from": written_from}}
+                if "domain_lo" in g.attrs:
+                    meta["domain"] = (_attr(self.path, g, "domain_lo", 3),
+                                      _attr(self.path, g, "domain_hi", 3))
+                for key in ("time", "step"):
+                    if key in g.attrs:
+                        meta[key] = np.asarray(g.attrs[key]).item()
+                particles = _read_table(self.path, _group(self.path, g, "particles"))
+                cts = _read_table(self.path, _group(self.path, g, "contacts"))
+                wcs = _read_table(self.path, g["wall_contacts"]) if "wall_contacts" in g \
+                    else None
+                gravity = _attr(self.path, g, "gravity", 3)
+        except (OSError, KeyError, RuntimeError) as exc:     # damaged inside: h5py's own errors
+            raise ReadError(self.path, f"frame {name}: damaged HDF5 data "
+                                       f"({str(exc).splitlines()[0]})") from None
         try:
             return Snapshot(particles, cts, wcs, gravity=gravity, **meta)
         except InputError as exc:

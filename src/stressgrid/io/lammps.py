@@ -19,8 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, ReadError
-from ..snapshot import Snapshot
+from ..snapshot import check_range
 from . import _text
+from ._common import int_column, unique_ids
 from ._registry import register_reader
 from .base import Reader
 
@@ -94,7 +95,9 @@ def atoms_table(frame, path, units="si"):
             out["w" + c] = col["angmom" + c] * u["angmom"] / inertia
     if "fx" in col:   # total force, gravity and walls included: a = f / m
         for c in "xyz":
-            out["a" + c] = col["f" + c] * u["force"] / mass
+            f = col["f" + c] * u["force"]
+            check_range(f, path, "f" + c)
+            out["a" + c] = f / mass
     if "tqx" in col:  # total torque on a sphere: dw = tq / I
         for c in "xyz":
             out["dw" + c] = col["tq" + c] * u["torque"] / inertia
@@ -211,6 +214,10 @@ def sphere_contact_points(x, radius, ri, rj, branch_ij, dist=None):
 
 def match_rows(ids, wanted, path, what, line=None):
     """Row of each wanted id in ``ids`` (a ReadError names the first unknown one)."""
+    if len(ids) == 0 and len(wanted):
+        raise ReadError(path, f"{what} rows name atoms, but the atoms frame has none",
+                        line=line, expected="atom ids present in the atoms dump of the same "
+                                            "timestep")
     order = np.argsort(ids, kind="stable")
     pos = np.searchsorted(ids[order], wanted)
     pos = np.minimum(pos, len(ids) - 1)
@@ -253,7 +260,7 @@ class LammpsReader(Reader):
                             expected="the dump custom file first, contacts= the local one")
         particles, meta = atoms_table(af, self.path, self.units)
         u = _dims(self.units)
-        ids = particles["id"].astype(np.int64)
+        ids = unique_ids(int_column(particles["id"], self.path, "id"), self.path)
         x = np.column_stack([particles[c] for c in "xyz"])
         radius = particles["radius"]
         period = np.where(meta["periodic"], meta["domain"][1] - meta["domain"][0], 0.0)
@@ -268,10 +275,8 @@ class LammpsReader(Reader):
             "frame": k, "contact_points": "rebuilt from radii (spheres)"}
         if self.wall_dump is not None:
             meta["walls"] = True
-        try:
-            return Snapshot(particles, contacts, walls, gravity=self.gravity, **meta)
-        except InputError as exc:
-            raise InputError(f"{self.path} (timestep {af.step}): {exc}") from None
+        return self._snapshot(particles, contacts, walls, f" (timestep {af.step})",
+                              gravity=self.gravity, **meta)
 
     def _contacts(self, k, af, ids, x, radius, period, u):
         pf = self.pairs.frame(k)
@@ -299,8 +304,8 @@ class LammpsReader(Reader):
                                   "force is unknown",
                             expected="compute pair/local ... fx fy fz p1 p2 p3 (or "
                                      "normal_only=True for frictionless contacts)")
-        i_ids = col["patom1"].astype(np.int64)
-        j_ids = col["patom2"].astype(np.int64)
+        i_ids = int_column(col["patom1"], path, "patom1", what="an atom id in")
+        j_ids = int_column(col["patom2"], path, "patom2", what="an atom id in")
         ri = match_rows(ids, i_ids, path, "contact")
         rj = match_rows(ids, j_ids, path, "contact")
         if all(c in col for c in ("dx", "dy", "dz")):
@@ -334,7 +339,7 @@ class LammpsReader(Reader):
         if not fixes:
             raise ReadError(path, "no f_ID[k] columns of a fix wall/gran contacts array",
                             expected="f_WALL[1] ... f_WALL[8]")
-        wid = wf.column("id").astype(np.int64)
+        wid = int_column(wf.column("id"), path, "id", what="an atom id in")
         rows = match_rows(ids, wid, path, "wall")
         parts = []
         for name, cols in fixes.items():

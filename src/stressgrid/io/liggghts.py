@@ -58,9 +58,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, ReadError
-from ..snapshot import Snapshot
 from ._registry import register_reader
 from .base import Reader
+from ._common import int_column, unique_ids
 from .lammps import (_dims, atoms_table, match_rows, open_dumps, parse_computes,
                      sphere_contact_points)
 
@@ -187,13 +187,7 @@ def _rows_of(ids, wanted, path, what, first_line):
 
 
 def _int_column(values, path, name, names, first_line):
-    bad = np.flatnonzero(~np.isfinite(values) | (values != np.round(values)))
-    if bad.size:
-        r = int(bad[0])
-        raise ReadError(path, f"{name} {float(values[r]):g} is not an integer",
-                        line=None if first_line is None else first_line + r,
-                        column=names.index(name) + 1, expected=f"an integer {name}")
-    return values.astype(np.int64)
+    return int_column(values, path, name, first_line, names.index(name) + 1)
 
 
 @register_reader("liggghts", extensions=(".liggghts",),
@@ -372,7 +366,7 @@ class LiggghtsReader(Reader):
                             expected="the dump custom file first, contacts=/walls= the local "
                                      "ones")
         particles, meta = atoms_table(af, self.path, self.units)
-        ids = particles["id"].astype(np.int64)
+        ids = unique_ids(int_column(particles["id"], self.path, "id"), self.path)
         x = np.column_stack([particles[c] for c in "xyz"])
         radius = particles["radius"]
         period = np.where(meta["periodic"], meta["domain"][1] - meta["domain"][0], 0.0)
@@ -392,10 +386,8 @@ class LiggghtsReader(Reader):
         meta["source"] = source
         if self.wall_dump is not None or self.script_has_walls:
             meta["walls"] = True
-        try:
-            return Snapshot(particles, contacts, walls, gravity=self.gravity, **meta)
-        except InputError as exc:
-            raise InputError(f"{self.path} (timestep {af.step}): {exc}") from None
+        return self._snapshot(particles, contacts, walls, f" (timestep {af.step})",
+                              gravity=self.gravity, **meta)
 
     def _contacts(self, k, af, ids, x, radius, period):
         u = _dims(self.units)

@@ -48,7 +48,6 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, ReadError
-from ..snapshot import Snapshot
 from ._registry import register_reader
 from ._text import parse_block
 from .base import Reader
@@ -360,6 +359,10 @@ class MercuryReader(Reader):
                                                 f"{self.path.name} has {len(self.data)}",
                             expected="one .fstat snapshot per .data snapshot")
 
+    def _table_files(self):
+        return {"particles": self.path, "contacts": self.contacts_path,
+                "wall_contacts": self.contacts_path}
+
     def _count_frames(self):
         return len(self.data)
 
@@ -398,7 +401,7 @@ class MercuryReader(Reader):
             badint = np.flatnonzero(vals != np.round(vals))
             if badint.size:
                 r = int(badint[0])
-                raise ReadError(p, f"particle index {vals[r]!r} is not an integer",
+                raise ReadError(p, f"particle index {float(vals[r]):g} is not an integer",
                                 line=int(line_no[r]), column=col,
                                 expected="integer indices (walls: j = -wallIndex-1)")
         i = i.astype(np.int64)
@@ -547,8 +550,6 @@ class MercuryReader(Reader):
         if arr.shape[1] == 16:
             source["dropped_ghost_rows"] = int((~keep).sum())
         meta["source"] = source
-        try:
-            return Snapshot(particles, contacts, walls, gravity=self.gravity, **meta)
-        except InputError as exc:
-            raise InputError(f"{self.path} (snapshot {k}, t = {self.data.times[k]:.10g}): "
-                             f"{exc}") from None
+        return self._snapshot(particles, contacts, walls,
+                              f" (snapshot {k}, t = {self.data.times[k]:.10g})",
+                              gravity=self.gravity, **meta)

@@ -54,11 +54,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
-from scipy.spatial.transform import Rotation
 
 from ..errors import InputError, ReadError
-from ..snapshot import Snapshot
 from ._registry import register_reader
 from ._text import parse_block
 from .base import Reader
@@ -399,6 +396,11 @@ class ParaEllip3dReader(Reader):
         self.wall_point = wall_point
         self.total_force = total_force
 
+    def _table_files(self):
+        return {"particles": self.path,
+                "contacts": ", ".join(str(c) for c in self.contact_paths) or None,
+                "wall_contacts": self.walls_path}
+
     def _count_frames(self):
         return 1
 
@@ -417,6 +419,8 @@ class ParaEllip3dReader(Reader):
                                f"give orthonormal axes (off by {dev[r]:.3g})", line=int(lines[r]),
                             column=9, expected="direction angles (radians) of three orthogonal "
                                                "unit axes")
+        from scipy.spatial.transform import Rotation
+
         q = Rotation.from_matrix(rot).as_quat(scalar_first=True) if len(rot) else \
             np.zeros((0, 4))
         mass = self.density * 4.0 / 3.0 * np.pi * semi.prod(axis=1)
@@ -519,10 +523,19 @@ class ParaEllip3dReader(Reader):
         if not len(rows):
             return {"i": np.zeros(0, np.int64), "wall": np.zeros(0, np.int64),
                     **{k: np.zeros(0) for k in ("cx", "cy", "cz", "fx", "fy", "fz")}}
+        for col in range(rows.shape[1]):
+            bad = ~(np.abs(rows[:, col]) <= 1e100)
+            if bad.any():
+                r = int(np.flatnonzero(bad)[0])
+                raise ReadError(p, f"value {rows[r, col]:g} is not a finite number",
+                                line=int(lines[r]) if lines is not None else None,
+                                column=col + 1, expected="a finite number")
         pos = rows[:, 0:3]
         nrm, tan, pentr = rows[:, 3:6], rows[:, 6:9], rows[:, 9]
         # the particle whose ellipsoid contains pos
         kk = min(8, len(x))
+        from scipy.spatial import cKDTree
+
         dist, cand = cKDTree(x).query(pos, k=kk, distance_upper_bound=semi.max() * (1 + 1e-9))
         dist, cand = dist.reshape(len(pos), kk), cand.reshape(len(pos), kk)
         valid = cand < len(x)
@@ -566,7 +579,4 @@ class ParaEllip3dReader(Reader):
             walls = self._walls(ids, x, rot, semi)
             meta["walls"] = True
             meta["source"]["wall_point"] = self.wall_point
-        try:
-            return Snapshot(part, contacts, walls, gravity=self.gravity, **meta)
-        except InputError as exc:
-            raise InputError(f"{self.path}: {exc}") from None
+        return self._snapshot(part, contacts, walls, gravity=self.gravity, **meta)

@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ..output.files import atomic_output, check_targets
 from ..errors import InputError, ReadError
 from ..snapshot import Snapshot
 from ._registry import register_reader
@@ -39,6 +40,13 @@ SECTIONS = {"particle": "particles", "contact": "contacts", "wall contact": "wal
 REQUIRED = {"particle": ("id", "x", "y", "z"),
             "contact": ("i", "j", "cx", "cy", "cz", "fx", "fy", "fz"),
             "wall contact": ("i", "cx", "cy", "cz", "fx", "fy", "fz")}
+
+
+def _canonical():
+    from ..snapshot import CONTACT_COLUMNS, PARTICLE_COLUMNS, WALL_COLUMNS
+
+    return {"particle": PARTICLE_COLUMNS, "contact": CONTACT_COLUMNS,
+            "wall contact": WALL_COLUMNS}
 
 
 def sniff(head: bytes, path) -> bool:
@@ -59,17 +67,37 @@ def load_mapping(path) -> dict:
         raise InputError(f"{p}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ReadError(p, f"not valid TOML ({exc})") from None
+    from ..snapshot import CONTACT_COLUMNS, PARTICLE_COLUMNS, WALL_COLUMNS
+
+    canonical = {"particles": PARTICLE_COLUMNS, "contacts": CONTACT_COLUMNS,
+                 "wall_contacts": WALL_COLUMNS}
     for section, entries in data.items():
         if section not in SECTIONS.values():
             raise ReadError(p, f"unknown section [{section}]",
                             expected="[particles], [contacts] or [wall_contacts]")
+        if not isinstance(entries, dict):
+            raise ReadError(p, f"'{section}' = {entries!r} is a value, expected a table "
+                               f"[{section}] of column mappings")
         for key, spec in entries.items():
+            if key not in canonical[section]:
+                raise ReadError(p, f"[{section}] {key}: not a canonical column",
+                                expected="one of " + ", ".join(canonical[section]))
             ok = isinstance(spec, str) or (isinstance(spec, dict) and (
                 ("column" in spec and set(spec) <= {"column", "factor"}) or set(spec) == {"value"}))
             if not ok:
                 raise ReadError(p, f"[{section}] {key} = {spec!r} is not a column mapping",
                                 expected='"NAME", { column = "NAME", factor = F } or '
                                          '{ value = V }')
+            if isinstance(spec, dict) and not isinstance(spec.get("column", ""), str):
+                raise ReadError(p, f"[{section}] {key}: column = {spec['column']!r}",
+                                expected="a column name (a string)")
+            for num in ("factor", "value"):
+                if isinstance(spec, dict) and num in spec:
+                    v = spec[num]
+                    if isinstance(v, bool) or not isinstance(v, (int, float)) or \
+                            not np.isfinite(v):
+                        raise ReadError(p, f"[{section}] {key}: {num} = {v!r}",
+                                        expected="a finite number")
     return data
 
 
@@ -139,6 +167,14 @@ def _load(path: Path, what: str, mapping=None, key=None) -> pd.DataFrame:
             raise ReadError(path, f"value {df[col].iloc[row]!r} is not a number",
                             line=row + 2 if text else None, column=column,
                             expected=f"a number in column '{src}'")
+        missing = values.isna().to_numpy()
+        if missing.any() and col in _canonical()[what]:
+            row = int(np.flatnonzero(missing)[0])
+            src = next((s if isinstance(s, str) else s.get("column")
+                        for c, s in section.items() if c == col), col)
+            column = positions.index(src) + 1 if src in positions else None
+            raise ReadError(path, f"column '{src}' is empty or NaN", line=row + 2 if text else
+                            None, column=column, expected="a number")
         df[col] = values * factors.get(col, 1.0)
     return df
 
@@ -152,6 +188,11 @@ class TableReader(Reader):
 
     def __init__(self, path, contacts=None, walls=None, mapping=None, gravity=(0.0, 0.0, -9.81),
                  **meta):
+        extra = sorted(set(meta) - {"periodic", "domain", "time", "step"})
+        if extra:
+            from .base import unknown_options_message
+            raise InputError(unknown_options_message(type(self), extra)[:-1]
+                             + ", periodic, domain, time, step)")
         super().__init__(path, contacts, walls)
         self.mapping = load_mapping(mapping) if mapping is not None else None
         self.gravity = gravity
@@ -174,7 +215,9 @@ def read(path: Path, contacts=None, walls=None, gravity=(0.0, 0.0, -9.81), mappi
     try:
         return Snapshot(particles, cdf, wdf, gravity=gravity, **meta)
     except InputError as exc:
-        raise InputError(f"{path}: {exc}") from None
+        text = str(exc)
+        table = {"contacts": contacts, "wall_contacts": walls}.get(text.split(":", 1)[0])
+        raise InputError(f"{table or path}: {text}") from None
 
 
 def write(directory, snap, overwrite=False, kind="csv"):
@@ -182,21 +225,19 @@ def write(directory, snap, overwrite=False, kind="csv"):
     if kind not in ("csv", "parquet"):
         raise InputError(f"table kind: got {kind!r}, expected 'csv' or 'parquet'")
     d = Path(directory)
-    d.mkdir(parents=True, exist_ok=True)
+    if d.exists() and not d.is_dir():
+        raise InputError(f"{d}: is a file, expected a directory for the tables")
     ext = "." + kind
     out = {"particles" + ext: snap.particles, "contacts" + ext: snap.contacts}
     if snap.has_wall_contacts:
         out["walls" + ext] = snap.wall_contacts
-    for name in out:
-        if (d / name).exists() and not overwrite:
-            raise InputError(f"{d / name}: exists; not overwritten (use overwrite=True / --force)")
+    check_targets([d / name for name in out], overwrite)
     written = []
     for name, df in out.items():
-        tmp = d / (name + ".part")
-        if kind == "csv":
-            df.to_csv(tmp, index=False, float_format="%.17g")
-        else:
-            df.to_parquet(tmp, index=False)
-        tmp.replace(d / name)
+        with atomic_output(d / name, overwrite) as tmp:
+            if kind == "csv":
+                df.to_csv(tmp, index=False, float_format="%.17g")
+            else:
+                df.to_parquet(tmp, index=False)
         written.append(d / name)
     return written

@@ -69,10 +69,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError, ReadError
-from ..snapshot import Snapshot
 from ._registry import register_reader
 from ._text import parse_block
 from .base import Reader
+from ._common import int_column
 from .lammps import match_rows
 
 __all__ = ["YadeReader", "INTERACTION_COLUMNS", "PARTICLE_FORMATS"]
@@ -139,9 +139,6 @@ class YadeReader(Reader):
     def __init__(self, path, contacts=None, walls=None, density=None, cell=None,
                  gravity=(0.0, 0.0, -9.81), columns=None, units="si", **options):
         super().__init__(path, contacts, walls, **options)
-        if options:
-            raise InputError(f"unknown option(s) for format 'yade': {', '.join(sorted(options))} "
-                             f"(known: contacts, walls, density, cell, gravity, columns)")
         if units not in (None, "si"):
             raise InputError(f"units: got {units!r}; YADE works in SI only (expected 'si')")
         if contacts == "infer":
@@ -227,6 +224,10 @@ class YadeReader(Reader):
         return out
 
     # ------------------------------------------------------------------ the contract
+    def _table_files(self):
+        return {"particles": self.path, "contacts": self.contacts_path,
+                "wall_contacts": self.contacts_path}
+
     def _count_frames(self):
         return 1
 
@@ -271,10 +272,8 @@ class YadeReader(Reader):
             meta["walls"] = True
         if wall_contacts is None and walls is not None and self.contacts_path is not None:
             wall_contacts = {}
-        try:
-            return Snapshot(table, contacts, wall_contacts, gravity=self.gravity, **meta)
-        except InputError as exc:
-            raise InputError(f"{self.path}: {exc}") from None
+        return self._snapshot(table, contacts, wall_contacts, gravity=self.gravity,
+                              **meta)
 
     # ------------------------------------------------------------------ particles
     def _particles(self):
@@ -427,8 +426,10 @@ class YadeReader(Reader):
         p = self.contacts_path
         col, names, first_line = self._interaction_table()
         n_rows = len(col["id1"])
-        id1 = col["id1"].astype(np.int64)
-        id2 = col["id2"].astype(np.int64)
+        id1 = int_column(col["id1"], p, "id1", first_line, names.index("id1") + 1,
+                         what="a body id in")
+        id2 = int_column(col["id2"], p, "id2", first_line, names.index("id2") + 1,
+                         what="a body id in")
         F = np.column_stack([col["Fnx"] + col["Fsx"], col["Fny"] + col["Fsy"],
                              col["Fnz"] + col["Fsz"]])
         have_cp = "cpx" in col

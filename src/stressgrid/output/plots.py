@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..field import COMPONENTS
+from .files import atomic_output, check_target
 
 AXES = "xyz"
 
@@ -22,9 +23,17 @@ def _figure():
 
 
 def _check_out(path, overwrite):
-    p = Path(path)
-    if p.exists() and not overwrite:
-        raise InputError(f"{p}: exists; not overwritten (use overwrite=True / --force)")
+    return check_target(path, overwrite, suffixes=(".png",))
+
+
+def _save_figure(fig, p, overwrite, **kw):
+    """Save a figure as a PNG through a temporary file (never a half figure under ``p``)."""
+    plt = _figure()
+    try:
+        with atomic_output(p, overwrite) as tmp:
+            fig.savefig(tmp, format="png", **kw)
+    finally:
+        plt.close(fig)
     return p
 
 
@@ -87,8 +96,7 @@ def plot_slice(field, path, component="zz", slice_="y", style="contour", overwri
     ax.set_aspect("equal")
     ax.set_title(title or f"{field.formula}: σ_{component} on {AXES[axis]} = {coord:.4g} m "
                           f"({'x'.join(map(str, field.shape))} grid)", fontsize=9)
-    fig.savefig(p, dpi=130, bbox_inches="tight")
-    plt.close(fig)
+    _save_figure(fig, p, overwrite, dpi=130, bbox_inches="tight")
     return p
 
 
@@ -108,9 +116,19 @@ def plot_sweep(table, path, components=("xx", "yy", "zz"), overwrite=False):
                  fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
+    _save_figure(fig, p, overwrite, dpi=130)
     return p
+
+
+def isosurface_range(field, component="zz"):
+    """The values an isosurface of ``sigma_<component>`` can take (the field interpolated to
+    the grid's points, as :func:`plot_isosurface` contours it): ``(lo, hi)`` in Pa."""
+    from .vtk import field_to_image
+
+    if component not in COMPONENTS:
+        raise InputError(f"component: got {component!r}, expected one of {', '.join(COMPONENTS)}")
+    values = field_to_image(field).cell_data_to_point_data().point_data[f"s_{component}"]
+    return float(values.min()), float(values.max())
 
 
 def plot_isosurface(field, path, value, component="zz", overwrite=False):
@@ -129,7 +147,7 @@ def plot_isosurface(field, path, value, component="zz", overwrite=False):
     img = field_to_image(field).cell_data_to_point_data()
     name = f"s_{component}"
     values = img.point_data[name]
-    if not values.min() <= value <= values.max():
+    if not np.isfinite(value) or not values.min() <= value <= values.max():
         raise InputError(f"--isosurface: {value:g} Pa is outside the field's range of σ_{component} "
                          f"({values.min():.4g} .. {values.max():.4g} Pa)")
     surface = img.contour([value], scalars=name)
@@ -145,8 +163,11 @@ def plot_isosurface(field, path, value, component="zz", overwrite=False):
     plotter.show_bounds(xtitle="x [m]", ytitle="y [m]", ztitle="z [m]", font_size=9,
                         fmt="%.3f")
     plotter.camera_position = "iso"
-    plotter.screenshot(str(p))
-    plotter.close()
+    try:
+        with atomic_output(p, overwrite) as tmp:
+            plotter.screenshot(str(tmp))
+    finally:
+        plotter.close()
     return p
 
 
@@ -167,6 +188,5 @@ def plot_series(table, path, component="zz", overwrite=False):
                  f"(cell {nx // 2}, {ny // 2}, layer 0 at the bottom)", fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
-    fig.savefig(p, dpi=130)
-    plt.close(fig)
+    _save_figure(fig, p, overwrite, dpi=130)
     return p

@@ -4,29 +4,20 @@ overwrite an existing file unless told to, and writes a temporary file that it t
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 
-from ..errors import InputError
 from ..field import COMPONENTS
 from ..measures import deviatoric_stress, mean_stress
+from .files import atomic_output, check_target
 
 
 def _target(path, suffix, overwrite):
-    p = Path(path)
-    if p.suffix.lower() != suffix:
-        raise InputError(f"{p}: expected a {suffix} file name")
-    if p.exists() and not overwrite:
-        raise InputError(f"{p}: exists; not overwritten (use overwrite=True / --force)")
-    return p
+    return check_target(path, overwrite, suffixes=(suffix,))
 
 
-def _save(mesh, p):
-    tmp = p.with_name(p.stem + ".part" + p.suffix)
-    mesh.save(tmp)
-    os.replace(tmp, p)
+def _save(mesh, p, overwrite):
+    with atomic_output(p, overwrite) as tmp:
+        mesh.save(tmp)
     return p
 
 
@@ -61,7 +52,7 @@ def field_to_image(field):
 def write_field(field, path, overwrite=False):
     """Write a StressField as ``.vti`` (empty cells hold zeros and count 0; RAI -1 where inf)."""
     p = _target(path, ".vti", overwrite)
-    return _save(field_to_image(field), p)
+    return _save(field_to_image(field), p, overwrite)
 
 
 def particles_to_polydata(snap, stress=True):
@@ -115,9 +106,9 @@ def contacts_to_polydata(snap):
 
 def write_particles(snap, path, overwrite=False, stress=True):
     p = _target(path, ".vtp", overwrite)
-    return _save(particles_to_polydata(snap, stress=stress), p)
+    return _save(particles_to_polydata(snap, stress=stress), p, overwrite)
 
 
 def write_contacts(snap, path, overwrite=False):
     p = _target(path, ".vtp", overwrite)
-    return _save(contacts_to_polydata(snap), p)
+    return _save(contacts_to_polydata(snap), p, overwrite)
