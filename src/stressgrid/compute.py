@@ -34,6 +34,8 @@ def _region(snap, region):
     try:
         lo, hi = region
         return Box(lo, hi)
+    except InputError:
+        raise
     except (TypeError, ValueError):
         raise ArgumentTypeError(f"region: got {show(region)}, expected a Box, a Region or "
                                 f"(lo, hi)") from None
@@ -135,7 +137,7 @@ def _grid(snap, shape, bounds):
         try:
             lo, hi = bounds
         except (TypeError, ValueError):
-            raise InputError(f"bounds: got {bounds!r}, expected (lo, hi)") from None
+            raise InputError(f"bounds: got {show(bounds)}, expected (lo, hi)") from None
     return Grid(lo, hi, shape)
 
 
@@ -238,7 +240,7 @@ def _probe_points(grid_bounds, probes):
     lo, hi = grid_bounds
     if isinstance(probes, str):
         if probes != "center":
-            raise InputError(f"probes: got {probes!r}, expected 'center' or points (x, y, z)")
+            raise InputError(f"probes: got {show(probes)}, expected 'center' or points (x, y, z)")
         return np.asarray([(lo + hi) / 2.0])
     pts = np.asarray(probes, dtype=np.float64)
     if pts.ndim == 1:
@@ -329,7 +331,7 @@ def series(frames, formula, shape, bounds="follow", every=1, origin=(0.0, 0.0, 0
     if not isinstance(bounds, str):
         fixed = tuple(_vec3(b, "bounds") for b in bounds)
     elif bounds not in ("follow", "fixed"):
-        raise InputError(f"bounds: got {bounds!r}, expected 'follow', 'fixed' or (lo, hi)")
+        raise InputError(f"bounds: got {show(bounds)}, expected 'follow', 'fixed' or (lo, hi)")
     tables = []
     for k in indices:
         snap = frames[k]

@@ -113,6 +113,10 @@ class StressField:
 
     def component(self, name: str) -> np.ndarray:
         """One component by name, e.g. ``"zz"``, ``(nx, ny, nz)``."""
+        if name not in COMPONENTS:
+            from .errors import InputError
+
+            raise InputError(f"component: got {name!r}, expected one of {', '.join(COMPONENTS)}")
         k = COMPONENTS.index(name)
         return self.sigma[..., k // 3, k % 3]
 

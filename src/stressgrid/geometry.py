@@ -7,7 +7,7 @@ from typing import Callable
 
 import numpy as np
 
-from .errors import InputError
+from .errors import ArgumentTypeError, InputError
 
 __all__ = ["Box", "Region", "Grid", "wrap_into"]
 
@@ -154,12 +154,15 @@ class Grid:
             raise InputError(f"grid bounds: hi {hi.tolist()} must exceed lo {lo.tolist()} "
                              f"on every axis")
         bad = InputError(f"grid shape: got {show(shape)}, expected 3 positive integers")
-        if isinstance(shape, (str, bytes)):
-            raise bad
+        if isinstance(shape, (str, bytes)) or shape is None:
+            raise ArgumentTypeError(str(bad))
         try:
             items = list(shape)
-            if any(isinstance(s, (bool, np.bool_, str, bytes)) for s in items):
-                raise bad
+        except TypeError:
+            raise ArgumentTypeError(str(bad)) from None
+        if any(isinstance(s, (bool, np.bool_, str, bytes)) or s is None for s in items):
+            raise ArgumentTypeError(str(bad))
+        try:
             shp = tuple(int(s) for s in items)
         except (TypeError, ValueError, OverflowError):
             raise bad from None

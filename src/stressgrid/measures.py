@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import InputError
+from .geometry import show
 
 __all__ = ["rai", "asymmetry", "principal", "mean_stress", "deviatoric_stress", "k0",
            "symmetric", "skew"]
@@ -95,7 +96,7 @@ def k0(sigma, vertical=(0.0, 0.0, 1.0)):
     s = symmetric(sigma)
     n = np.asarray(vertical, dtype=np.float64)
     if n.shape != (3,) or not np.linalg.norm(n) > 0:
-        raise InputError(f"k0: vertical {vertical!r} must be a non-zero 3-vector")
+        raise InputError(f"k0: vertical {show(vertical)} must be a non-zero 3-vector")
     n = n / np.linalg.norm(n)
     sv = np.einsum("i,...ij,j->...", n, s, n)
     sh = 0.5 * (np.trace(s, axis1=-2, axis2=-1) - sv)

@@ -105,12 +105,17 @@ def _int_col(cols: dict, name: str, what: str) -> np.ndarray:
         as_f = raw.astype(np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{what}: column '{name}' must hold integer particle ids") from None
-    bad = ~np.isfinite(as_f) | (as_f != np.round(as_f))
+    bad = ~(np.abs(as_f) < 2.0 ** 63) | (as_f != np.round(as_f))
     if bad.any():
         row = int(np.flatnonzero(bad)[0])
         raise InputError(
-            f"{what}: column '{name}' row {row} is {raw[row]!r}, expected an integer particle id")
+            f"{what}: column '{name}' row {row} is {_plain(raw[row])}, expected an integer "
+            f"particle id (below 2^63)")
     return as_f.astype(np.int64)
+
+
+def _plain(v):
+    return repr(v.item()) if isinstance(v, np.generic) else repr(v)
 
 
 def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:

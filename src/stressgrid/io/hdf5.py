@@ -73,6 +73,12 @@ class FrameWriter:
         self.n = 0
 
     def append(self, snap):
+        if not isinstance(snap, Snapshot):
+            from ..errors import ArgumentTypeError
+            from ..geometry import show
+
+            raise ArgumentTypeError(f"snapshots: got {show(snap)}, expected a stressgrid "
+                                    f"Snapshot (or a list of them)")
         g = self.frames.create_group(f"{self.n:08d}")
         meta = dict(snap.meta)
         g.attrs["gravity"] = snap.gravity
@@ -120,6 +126,12 @@ class FrameWriter:
 def write(path, snapshots, overwrite=False):
     if isinstance(snapshots, Snapshot):
         snapshots = [snapshots]
+    elif isinstance(snapshots, (str, bytes)) or not hasattr(snapshots, "__iter__"):
+        from ..errors import ArgumentTypeError
+        from ..geometry import show
+
+        raise ArgumentTypeError(f"snapshots: got {show(snapshots)}, expected a Snapshot or a "
+                                f"list of them")
     with FrameWriter(path, overwrite=overwrite) as out:
         for snap in snapshots:
             out.append(snap)
