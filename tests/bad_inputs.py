@@ -43,6 +43,7 @@ class Case:
     untouched: dict = field(default_factory=dict)     # path -> bytes it must still hold
     absent: list = field(default_factory=list)        # paths that must not exist afterwards
     stdin: bytes | None = None
+    stdout: str = ""            # a fragment the output must hold (for OK cases that warn)
     subprocess: bool = True     # False: run through stressgrid.cli.main in the test process
 
 
@@ -271,6 +272,10 @@ def build(tmp: Path) -> list:
     lammps("mapping-on-lammps", ["--mapping", str(tmp / "m.toml")], USAGE, "--mapping")
     lammps("density-on-lammps", ["--density", "2650"], USAGE, "--density")
     lammps("units-bogus", ["--units", "furlongs"], USAGE, "furlongs")
+    # SI data read as cgs: the numbers are read, and the checks say the units are doubtful
+    cases.append(Case("lammps-units-doubtful", ["compare-formulas", str(lam["atoms"]),
+                                                str(lam["pairs"]), str(lam["walls"]), "--units",
+                                                "cgs"], OK, stdout="closes in units 'si'"))
 
     # 3. CLI usage: exit 2 and the flag named; nothing read or written
     base = [str(lam["atoms"]), str(lam["pairs"]), str(lam["walls"])]

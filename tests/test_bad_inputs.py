@@ -80,6 +80,7 @@ def test_case(corpus, case_id):
         errors = [ln for ln in lines if ln.startswith("stressgrid: error:")]
         assert len(errors) == 1, err
         assert case.fragment.lower() in errors[0].lower(), err
+    assert case.stdout in proc.stdout.decode(errors="replace")
     for path, data in case.untouched.items():
         assert Path(path).read_bytes() == data, f"{path} was changed"
     for path in case.absent:

@@ -294,6 +294,8 @@ def _text_report(report, table, markdown=False, origin=(0, 0, 0)):
                  f"external contacts {c['external']}, wall contacts {c['wall']}")
     lines.append(f"checks  max unbalanced force {ck['max_unbalanced']:.3g} x weight, rms speed "
                  f"{ck['rms_speed']:.3g} m/s: {'at rest' if ck['at_rest'] else 'NOT at rest'}")
+    if "units_hint" in ck:
+        lines.append(f"units   {ck['units_hint']}")
     lines.append("stress in Pa, tension positive, force index first; RAI in percent")
     lines.append("")
     if markdown:
@@ -482,6 +484,8 @@ def cmd_info(args):
     print(f"checks     max unbalanced force {ck['max_unbalanced']:.3g} x weight, rms speed "
           f"{ck['rms_speed']:.3g} m/s, {ck['particles_without_contacts']} particles without "
           f"contacts: {'at rest' if ck['at_rest'] else 'NOT at rest'}")
+    if "units_hint" in ck:
+        print(f"           {ck['units_hint']}")
     if "residual" in ck:
         print(f"           force balance against the data's accelerations: residual "
               f"{ck['residual']:.3g} x weight" + ("  <- wall contacts missing?"

@@ -390,6 +390,11 @@ def self_checks(snap, rest_speed=1e-4, rest_force=1e-3) -> dict:
                 np.linalg.norm(snap.min_image(snap.cpoint - snap.x[snap.ci]), axis=1) / rb[snap.ci],
                 np.linalg.norm(snap.min_image(snap.cpoint - snap.x[snap.cj]), axis=1) / rb[snap.cj]])
             out["contact_point_over_radius"] = [float(d.min()), float(d.max())]
+    from .units import units_hint
+
+    hint = units_hint(snap, F)
+    if hint is not None:
+        out["units_hint"] = hint
     walls_missing = bool(snap.meta.get("walls")) and not snap.has_wall_contacts
     out["walls_missing"] = walls_missing
     out["at_rest"] = bool(out["rms_speed"] < rest_speed and out["max_unbalanced"] < rest_force

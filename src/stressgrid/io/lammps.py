@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import InputError, ReadError
 from ..snapshot import check_range
+from ..units import UNIT_STYLES, dimensions
 from . import _text
 from ._common import int_column, unique_ids
 from ._registry import register_reader
@@ -27,21 +28,13 @@ from .base import Reader
 
 __all__ = ["LammpsReader", "UNIT_STYLES", "atoms_table", "parse_computes"]
 
-# base factors (length, mass, time) to SI of LAMMPS unit styles that granular models use
-UNIT_STYLES = {"si": (1.0, 1.0, 1.0), "cgs": (1e-2, 1e-3, 1.0), "micro": (1e-6, 1e-15, 1e-6),
-               "nano": (1e-9, 1e-21, 1e-9)}
-
-
 def _dims(style):
     if isinstance(style, dict):
         return style
     if style not in UNIT_STYLES:
         raise InputError(f"units: got {style!r}, expected one of {', '.join(UNIT_STYLES)} "
                          f"(LAMMPS unit styles)")
-    L, M, T = UNIT_STYLES[style]
-    return {"length": L, "mass": M, "time": T, "velocity": L / T, "angvel": 1 / T,
-            "force": M * L / T ** 2, "torque": M * L * L / T ** 2, "density": M / L ** 3,
-            "angmom": M * L * L / T}
+    return dimensions(style)
 
 
 def sniff_dump(head: bytes, path) -> bool:
@@ -272,7 +265,8 @@ class LammpsReader(Reader):
             walls = self._walls(k, af, ids, x, radius, u)
         meta["source"] = {"format": "lammps", "files": [str(f) for f in (
             self.path, self.contacts_path, self.walls_path) if f is not None],
-            "frame": k, "contact_points": "rebuilt from radii (spheres)"}
+            "frame": k, "contact_points": "rebuilt from radii (spheres)",
+            "units": self.units if isinstance(self.units, str) else None}
         if self.wall_dump is not None:
             meta["walls"] = True
         return self._snapshot(particles, contacts, walls, f" (timestep {af.step})",

@@ -371,7 +371,8 @@ class LiggghtsReader(Reader):
         radius = particles["radius"]
         period = np.where(meta["periodic"], meta["domain"][1] - meta["domain"][0], 0.0)
         source = {"format": "liggghts", "files": [str(f) for f in (
-            self.path, self.contacts_path, self.walls_path) if f is not None], "frame": k}
+            self.path, self.contacts_path, self.walls_path) if f is not None], "frame": k,
+            "units": self.units if isinstance(self.units, str) else None}
         contacts = walls = None
         if self.pairs is not None:
             contacts, source["contact_points"] = self._contacts(k, af, ids, x, radius, period)
