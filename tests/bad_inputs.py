@@ -277,6 +277,13 @@ def build(tmp: Path) -> list:
                                                 str(lam["pairs"]), str(lam["walls"]), "--units",
                                                 "cgs"], OK, stdout="closes in units 'si'"))
 
+    mdata = (MER / "run.data").read_text()
+    first, rest = mdata.split("\n", 1)
+    later = first.replace(" 0.6271601155 ", " 0.7 ", 1)
+    m2 = dump("backwards.data", later + "\n" + rest + mdata)
+    cases.append(Case("mercury-time-backwards", ["info", str(m2), "--density", "2650"], INPUT,
+                      "snapshots out of order"))
+
     # 3. CLI usage: exit 2 and the flag named; nothing read or written
     base = [str(lam["atoms"]), str(lam["pairs"]), str(lam["walls"])]
     out = tmp / "out"

@@ -175,6 +175,10 @@ class DataFile:
             raise ReadError(p, f"the particle count {line.split()[0].decode()!r} is not a "
                                f"non-negative integer", line=k + 1, column=1,
                             expected="N t xmin ymin zmin xmax ymax zmax")
+        if self.times and vals[1] < self.times[-1]:
+            raise ReadError(p, f"snapshot time {vals[1]:.10g} follows {self.times[-1]:.10g}: "
+                               f"snapshots out of order", line=k + 1, column=2,
+                            expected="increasing times (two runs appended to one file?)")
         self.offsets.append(start)
         self.lines.append(k + 1)
         self.counts.append(int(n))
