@@ -112,7 +112,7 @@ def test_existing_outputs_are_kept(bed, tmp_path):
     before = (out / "final.h5").read_bytes()
     exe = Path(sys.executable).with_name("refdem")
     r = subprocess.run([str(exe), "run", str(case)], capture_output=True, text=True)
-    assert r.returncode == 2 and "exists; not overwritten" in r.stderr
+    assert r.returncode == 1 and "exists; not overwritten" in r.stderr
     assert (out / "final.h5").read_bytes() == before
 
 
@@ -125,7 +125,7 @@ def test_check_command(tmp_path):
     assert "Rayleigh time" in r.stdout and "160" in r.stdout
     case.write_text(CASE.format(out=tmp_path / "x").replace("friction = 0.5\nwall", "friction = -1\nwall"))
     r = subprocess.run([str(exe), "check", str(case)], capture_output=True, text=True)
-    assert r.returncode == 2 and "[material.friction] = -1.0 is out of range" in r.stderr
+    assert r.returncode == 1 and "[material.friction] = -1.0 is out of range" in r.stderr
 
 
 def test_issue_case_runs_as_written(tmp_path):

@@ -125,36 +125,41 @@ class _Section:
             _err(src, name, "must be a table")
         self.data = dict(data)
 
-    def take(self, key, kind, default=..., check=None, what=""):
+    def take(self, key, kind, default=..., check=None, what="", finite=True):
         full = f"{self.name}.{key}" if self.name else key
         if key not in self.data:
             if default is ...:
                 _err(self.src, full, "is missing")
             return default
         value = self.data.pop(key)
-        try:
-            if kind is float:
-                if isinstance(value, bool):
-                    raise TypeError
-                value = float(value)
-                if math.isnan(value):
-                    raise ValueError
-            elif kind is int:
-                if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
-                    raise TypeError
-                value = int(value)
-            elif kind is bool:
-                if not isinstance(value, bool):
-                    raise TypeError
-            elif kind is str:
-                if not isinstance(value, str):
-                    raise TypeError
-            elif kind == "vec3":
-                value = tuple(float(v) for v in value)
-                if len(value) != 3:
-                    raise ValueError
-        except (TypeError, ValueError):
-            _err(self.src, full, f"= {value!r} is not {what or _kind_name(kind)}")
+        expected = what or _kind_name(kind)
+        if kind in (float, int, "vec3") and isinstance(value, float) and math.isnan(value):
+            _err(self.src, full, f"= nan is not a number, expected {expected}")
+        if kind is float:
+            if not _is_number(value):
+                _err(self.src, full, f"= {value!r} is {_type_name(value)}, expected a number"
+                                     + (f" {what}" if what else ""))
+            value = float(value)
+            if finite and not math.isfinite(value):
+                _err(self.src, full, f"= {value!r} is not finite, expected {expected}")
+        elif kind is int:
+            if not _is_number(value) or (isinstance(value, float) and not value.is_integer()):
+                _err(self.src, full, f"= {value!r} is {_type_name(value)}, expected "
+                                     f"{what or 'an integer'}")
+            value = int(value)
+        elif kind is bool:
+            if not isinstance(value, bool):
+                _err(self.src, full, f"= {value!r} is {_type_name(value)}, expected true or false")
+        elif kind is str:
+            if not isinstance(value, str):
+                _err(self.src, full, f"= {value!r} is {_type_name(value)}, expected a string"
+                                     + (f" ({what})" if what else ""))
+        elif kind == "vec3":
+            if not (isinstance(value, list) and len(value) == 3 and all(map(_is_number, value))):
+                _err(self.src, full, f"= {value!r} is not 3 numbers, expected [x, y, z]")
+            value = tuple(float(v) for v in value)
+            if not all(map(math.isfinite, value)):
+                _err(self.src, full, f"= {list(value)!r} is not finite, expected 3 finite numbers")
         if check is not None and not check(value):
             _err(self.src, full, f"= {value!r} is out of range: expected {what}")
         return value
@@ -166,6 +171,21 @@ class _Section:
                  "is not a known key (see docs/refdem.md)")
 
 
+def _is_number(value):
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _type_name(value):
+    """What a TOML value is, for messages ("a string", "a table")."""
+    if isinstance(value, bool):
+        return "a boolean"
+    for kind, name in ((str, "a string"), (dict, "a table"), (list, "a list"),
+                       (int, "an integer"), (float, "a number")):
+        if isinstance(value, kind):
+            return name
+    return f"a {type(value).__name__}"      # a date or time
+
+
 def _kind_name(kind):
     return {float: "a number", int: "an integer", bool: "true or false", str: "a string",
             "vec3": "3 numbers"}.get(kind, str(kind))
@@ -173,24 +193,27 @@ def _kind_name(kind):
 
 def _radius(src, value):
     key = "particles.radius"
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        if not value > 0:
-            _err(src, key, f"= {value!r} is out of range: expected > 0")
+    if _is_number(value):
+        if not 0 < value < math.inf:
+            _err(src, key, f"= {value!r} is out of range: expected a finite radius > 0 (m)")
         return float(value)
-    if isinstance(value, list) and len(value) == 2 and all(isinstance(v, (int, float))
-                                                          for v in value):
+    if isinstance(value, list) and len(value) == 2 and all(map(_is_number, value)):
         lo, hi = float(value[0]), float(value[1])
-        if not 0 < lo <= hi:
-            _err(src, key, f"= {value!r} is out of range: expected [min, max] with 0 < min <= max")
+        if not 0 < lo <= hi < math.inf:
+            _err(src, key, f"= {value!r} is out of range: expected [min, max] with "
+                           f"0 < min <= max (m)")
         return (lo, hi)
     if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
         table = []
         for row in value:
             if set(row) != {"size", "fraction"}:
                 _err(src, key, f"sieve rows need 'size' and 'fraction', got {sorted(row)}")
-            if not (row["size"] > 0 and row["fraction"] > 0):
-                _err(src, key, "sieve sizes and fractions must be positive")
-            table.append((float(row["size"]), float(row["fraction"])))
+            size, frac = row["size"], row["fraction"]
+            if not (_is_number(size) and _is_number(frac) and 0 < size < math.inf
+                    and 0 < frac < math.inf):
+                _err(src, key, f"sieve row {row!r}: expected a positive size (m) and a positive "
+                               f"fraction")
+            table.append((float(size), float(frac)))
         total = sum(f for _, f in table)
         if abs(total - 1.0) > 1e-6:
             _err(src, key, f"sieve fractions add up to {total:g}, expected 1")
@@ -200,13 +223,36 @@ def _radius(src, value):
 
 
 def _aspect(src, value):
-    if not (isinstance(value, list) and len(value) == 2 and
-            all(isinstance(v, (int, float)) for v in value)):
+    if not (isinstance(value, list) and len(value) == 2 and all(map(_is_number, value))):
         _err(src, "particles.aspect", f"= {value!r}: expected [b/a, c/a]")
     ba, ca = float(value[0]), float(value[1])
     if not 0 < ca <= ba <= 1:
         _err(src, "particles.aspect", f"= {value!r}: expected 0 < c/a <= b/a <= 1")
     return (ba, ca)
+
+
+def _table(top, name):
+    """A required [section] of the case."""
+    if name not in top.data:
+        _err(top.src, name, "is missing")
+    return top.data.pop(name)
+
+
+def _formula(src, name):
+    """A [grid] formula: one of stressgrid.FORMULAS (stressgrid's spellings), checked at load time
+    so that ``refdem check`` refuses it, not the first output step of a run."""
+    if name == "bagi":
+        return name          # the default: no need to load stressgrid to know it
+    from stressgrid.formulas import FORMULAS, resolve_formulas
+
+    try:
+        (formula,) = resolve_formulas(name)
+    except ValueError:
+        formula = None
+    if name.strip().lower() == "all" or formula is None:
+        _err(src, "grid.formula", f"= {name!r} is not a stressgrid formula, expected one of "
+                                  f"{', '.join(FORMULAS)}")
+    return formula
 
 
 def from_dict(data: dict, source="<dict>") -> Case:
@@ -215,8 +261,7 @@ def from_dict(data: dict, source="<dict>") -> Case:
     pos = lambda v: v > 0  # noqa: E731
     nonneg = lambda v: v >= 0  # noqa: E731
 
-    m = _Section(src, "material", top.data.pop("material", None) or _err(src, "material",
-                                                                         "is missing"))
+    m = _Section(src, "material", _table(top, "material"))
     material = MaterialConfig(
         youngs_modulus=m.take("youngs_modulus", float, check=pos, what="> 0 (Pa)"),
         poisson_ratio=m.take("poisson_ratio", float, check=lambda v: -1 < v < 0.5,
@@ -232,8 +277,7 @@ def from_dict(data: dict, source="<dict>") -> Case:
         rolling_damping=m.take("rolling_damping", float, 0.0, check=nonneg, what=">= 0"))
     m.done()
 
-    p = _Section(src, "particles", top.data.pop("particles", None) or _err(src, "particles",
-                                                                           "is missing"))
+    p = _Section(src, "particles", _table(top, "particles"))
     count = p.take("count", int, check=pos, what="a positive integer")
     radius = _radius(src, p.data.pop("radius", None) if "radius" in p.data else
                      _err(src, "particles.radius", "is missing"))
@@ -246,7 +290,7 @@ def from_dict(data: dict, source="<dict>") -> Case:
         _err(src, "particles.region", "hi must exceed lo on every axis")
     particles = ParticlesConfig(
         count=count, radius=radius, region_lo=rlo, region_hi=rhi,
-        seed=p.take("seed", int, 0),
+        seed=p.take("seed", int, 0, check=nonneg, what="an integer >= 0"),
         placement=p.take("placement", str, "lattice", check=lambda v: v in ("lattice", "random"),
                          what="'lattice' or 'random'"),
         lift=p.take("lift", float, 0.0, check=nonneg, what=">= 0 (m)"),
@@ -256,23 +300,23 @@ def from_dict(data: dict, source="<dict>") -> Case:
         aspect=_aspect(src, p.data.pop("aspect", [1.0, 1.0])))
     p.done()
 
-    c = _Section(src, "container", top.data.pop("container", None) or _err(src, "container",
-                                                                           "is missing"))
+    c = _Section(src, "container", _table(top, "container"))
     clo, chi = c.take("lo", "vec3"), c.take("hi", "vec3")
     if not all(h > lo for lo, h in zip(clo, chi)):
         _err(src, "container", "hi must exceed lo on every axis")
     walls = c.data.pop("walls", ["x-", "x+", "y-", "y+", "z-"])
-    if not isinstance(walls, list) or any(w not in WALL_NAMES for w in walls):
+    if not isinstance(walls, list) or any(not isinstance(w, str) or w not in WALL_NAMES
+                                          for w in walls):
         _err(src, "container.walls", f"= {walls!r}: expected a list of {', '.join(WALL_NAMES)}")
     container = ContainerConfig(
         lo=clo, hi=chi, walls=tuple(walls),
-        youngs_modulus=c.take("youngs_modulus", float, None, check=pos,
+        youngs_modulus=c.take("youngs_modulus", float, None, check=pos, finite=False,
                               what="> 0 (Pa; inf for a rigid wall)"),
         poisson_ratio=c.take("poisson_ratio", float, None, check=lambda v: -1 < v < 0.5,
                              what="in (-1, 0.5)"))
     c.done()
 
-    u = _Section(src, "run", top.data.pop("run", None) or _err(src, "run", "is missing"))
+    u = _Section(src, "run", _table(top, "run"))
     run = RunConfig(
         dt=u.take("dt", float, check=pos, what="> 0 (s)"),
         gravity=u.take("gravity", "vec3", (0.0, 0.0, -9.81)),
@@ -289,7 +333,12 @@ def from_dict(data: dict, source="<dict>") -> Case:
         _err(src, "run.max_time", "is needed with until_rest (a cap on simulated time)")
 
     o = _Section(src, "output", top.data.pop("output", {}))
-    output = OutputConfig(dir=o.take("dir", str, "out"),
+    given = "dir" in o.data
+    out_dir = o.take("dir", str, "out", check=lambda v: v.strip() != "",
+                     what="a directory name")
+    if given and Path(out_dir).exists() and not Path(out_dir).is_dir():
+        _err(src, "output.dir", f"= {out_dir!r} is a file, expected a directory (or a new name)")
+    output = OutputConfig(dir=out_dir,
                           every=o.take("every", int, 0, check=nonneg, what=">= 0 steps"),
                           frames=o.take("frames", bool, True),
                           checkpoint_every=o.take("checkpoint_every", int, 0, check=nonneg,
@@ -302,7 +351,7 @@ def from_dict(data: dict, source="<dict>") -> Case:
     if blocks == "auto":
         blocks = None
     elif not (isinstance(blocks, list) and len(blocks) == 3 and
-              all(isinstance(v, int) and v > 0 for v in blocks)):
+              all(_is_number(v) and isinstance(v, int) and v > 0 for v in blocks)):
         _err(src, "parallel.blocks", f"= {blocks!r}: expected [px, py, pz] or \"auto\"")
     parallel = ParallelConfig(
         blocks=None if blocks is None else tuple(blocks),
@@ -312,14 +361,17 @@ def from_dict(data: dict, source="<dict>") -> Case:
 
     g = _Section(src, "grid", top.data.pop("grid", {}))
     shape = g.data.pop("shape", [1, 1, 1])
-    if not (isinstance(shape, list) and len(shape) == 3 and all(isinstance(v, int) and v > 0
-                                                                for v in shape)):
-        _err(src, "grid.shape", f"= {shape!r}: expected 3 positive integers")
+    if not (isinstance(shape, list) and len(shape) == 3 and
+            all(_is_number(v) and isinstance(v, int) and v > 0 for v in shape)):
+        _err(src, "grid.shape", f"= {shape!r}: expected 3 positive integers [nx, ny, nz]")
+    if math.prod(shape) > 10_000_000:
+        _err(src, "grid.shape", f"= {shape!r} makes {math.prod(shape):,} cells, expected at most "
+                                f"10,000,000")
     grid = GridConfig(shape=tuple(shape),
                       bounds=g.take("bounds", str, "particles",
                                     check=lambda v: v in ("particles", "container"),
                                     what="'particles' or 'container'"),
-                      formula=g.take("formula", str, "bagi"))
+                      formula=_formula(src, g.take("formula", str, "bagi")))
     g.done()
 
     trim = None
@@ -341,7 +393,14 @@ def load(path) -> Case:
         with open(p, "rb") as fh:
             data = tomllib.load(fh)
     except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
+        raise ConfigError(f"{p}: no such file, expected a case file (TOML)") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{p}: is a directory, expected a case file (TOML)") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+        raise ConfigError(f"{p}: not valid TOML ({exc}), expected a case file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"{p}: not UTF-8 text, expected a case file (TOML)") from None
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot be read ({exc.strerror or exc}), expected a readable "
+                          f"case file") from None
     return from_dict(data, source=str(p))

@@ -15,10 +15,14 @@ the particle count per block; otherwise they split the container evenly and stay
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import itertools
 import math
 
 import numpy as np
+
+from .errors import PeerError, describe, on_all_ranks
 
 
 class _SelfComm:
@@ -68,6 +72,52 @@ def world():
 def _mpi():
     from mpi4py import MPI
     return MPI
+
+
+def agree(comm, error=None):
+    """Collective status check: every rank passes the error its own part met (or None). If any
+    rank met one, every rank raises: the failing rank its own error, the others a
+    :class:`PeerError` with the first failing rank's message, all marked as raised on every rank
+    (so rank 0 reports it once and no rank aborts). One small Allreduce when all is well; call it
+    before a blocking exchange wherever a rank-local failure can happen (files, allocation)."""
+    size = comm.Get_size()
+    if size > 1:
+        MPI = _mpi()
+        flag = np.array([0 if error is None else 1], np.int64)
+        comm.Allreduce(MPI.IN_PLACE, flag, op=MPI.MAX)
+        if flag[0] == 0:
+            return
+        infos = comm.allgather(None if error is None else describe(error))
+        rank = next(r for r, info in enumerate(infos) if info is not None)
+        if error is None:
+            user, kind, text = infos[rank]
+            error = PeerError(f"{text} (on rank {rank} of {size})", user_error=user, kind=kind)
+    elif error is None:
+        return
+    raise on_all_ranks(error)
+
+
+@contextlib.contextmanager
+def collective(comm):
+    """``with collective(comm):`` runs a block that every rank enters and that may fail on some
+    ranks only, then :func:`agree` on the outcome (an Exception in the block is raised on every
+    rank; KeyboardInterrupt and the like pass through on their own rank)."""
+    try:
+        yield
+    except Exception as exc:
+        agree(comm, exc)
+        raise
+    agree(comm, None)
+
+
+def ranks_differing(comm, value) -> list:
+    """The ranks whose ``value`` (bytes or str: a digest of what each rank read) differs from
+    rank 0's (collective; [] on one rank)."""
+    if comm.Get_size() == 1:
+        return []
+    data = value.encode() if isinstance(value, str) else bytes(value)
+    digests = comm.allgather(hashlib.sha256(data).hexdigest())
+    return [r for r, d in enumerate(digests) if d != digests[0]]
 
 
 def auto_blocks(size, span):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -17,10 +18,14 @@ from pathlib import Path
 import numpy as np
 
 import stressgrid as sg
+from stressgrid.errors import InputError
+from stressgrid.output.files import atomic_output, check_targets
 
+from . import checkpoint as ckpt
 from . import config as cfg
 from . import parallel as par
 from . import placement
+from .errors import Interrupted, RunError, on_all_ranks, raised_on_all_ranks, stop_requested
 from .kernels import ellipsoids as KE
 from .kernels import spheres as K
 from .materials import Material, effective_modulus, effective_shear_modulus, rayleigh_time
@@ -33,8 +38,34 @@ def _pick(value, default):
     return default if value is None else np.asarray(value, float)
 
 
-class RunError(RuntimeError):
-    """A run stopped: a particle left the domain or a value became non-finite."""
+#: the files a run writes in its output directory (besides ``blocks/blocks_<step>.vtu``)
+OUTPUT_NAMES = ("frames.h5", "final.h5", "energy.csv", "grid_stress.csv", "grid_stress.vti",
+                "run.txt", "checkpoint.h5")
+_BLOCK_FILE = re.compile(r"blocks_\d+\.vtu")
+
+
+def check_outputs(out_dir, overwrite=False) -> list:
+    """Refuse, before a run, an output directory that is a file, holds files refdem did not
+    write (anything but :data:`OUTPUT_NAMES` and ``blocks/``) or, without ``overwrite``, any
+    earlier output; create it. Returns the output paths. Raises stressgrid's ``InputError`` /
+    ``OutputExistsError``."""
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: is a file, expected an output directory")
+    blocks = out / "blocks"
+    if blocks.exists() and not blocks.is_dir():
+        raise InputError(f"{blocks}: is a file, expected the directory of block outputs")
+    found = sorted(out.iterdir()) if out.is_dir() else []
+    block_files = sorted(blocks.iterdir()) if blocks.is_dir() else []
+    foreign = [q for q in found if q.name not in OUTPUT_NAMES + ("blocks",)] + \
+        [q for q in block_files if not _BLOCK_FILE.fullmatch(q.name)]
+    if foreign and not overwrite:
+        more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
+        raise InputError(f"{out}: holds {foreign[0].relative_to(out)}{more}, which refdem did "
+                         f"not write; expected a new or empty directory, or one of refdem's "
+                         f"outputs (use --force to write there anyway)")
+    return check_targets([out / name for name in OUTPUT_NAMES] +
+                         [q for q in block_files if _BLOCK_FILE.fullmatch(q.name)], overwrite)
 
 
 @dataclass
@@ -68,45 +99,57 @@ class Simulation:
         self.case = case
         self.overwrite = overwrite
         self.out_dir = Path(out_dir if out_dir is not None else case.output.dir)
-        m = case.material
-        if state is None:
-            rng = np.random.default_rng(case.particles.seed)
-            radius = placement.radii(case, rng)
-            x = np.ascontiguousarray(placement.positions(case, radius, rng))
-            state = {"x": x, "radius": radius}
-            if case.particles.initial_speed > 0:
-                state["v"] = placement.velocities(case, rng)
-            if case.particles.shape == "ellipsoid":
-                ba, ca = case.particles.aspect
-                state["semi"] = radius[:, None] * np.array([1.0, ba, ca])
-                state["q"] = placement.orientations(len(radius), rng)
-        self.ellipsoid = state.get("semi") is not None
-        if self.ellipsoid:
-            semi = np.asarray(state["semi"], float)
-            radius = semi[:, 0].copy()
-            q = np.asarray(state["q"], float) if state.get("q") is not None else \
-                np.tile([1.0, 0.0, 0.0, 0.0], (len(semi), 1))
-        else:
-            radius = np.asarray(state["radius"], float).copy()
-        x = np.ascontiguousarray(state["x"], dtype=float).copy()
-        n = len(radius)
-        self.n = n
-        self.gravity = np.asarray(case.run.gravity, float)
-        self.material = Material(m.youngs_modulus, m.poisson_ratio, m.density, m.friction)
-        self.r_max = float(radius.max())
-        self._walls()
-        self._params(radius)
-        self.halo = 2.0 * self.r_max + self.prm[K.P_SKIN]
         self.comm = comm if comm is not None else par.world()
+        m = case.material
+        semi = q = None
+        # every rank builds (or was given) every particle: a failure on one rank (memory) is
+        # agreed on before the first exchange, so no rank waits for a rank that stopped
+        with par.collective(self.comm):
+            if state is None:
+                rng = np.random.default_rng(case.particles.seed)
+                radius = placement.radii(case, rng)
+                x = np.ascontiguousarray(placement.positions(case, radius, rng))
+                state = {"x": x, "radius": radius}
+                if case.particles.initial_speed > 0:
+                    state["v"] = placement.velocities(case, rng)
+                if case.particles.shape == "ellipsoid":
+                    ba, ca = case.particles.aspect
+                    state["semi"] = radius[:, None] * np.array([1.0, ba, ca])
+                    state["q"] = placement.orientations(len(radius), rng)
+            self.ellipsoid = state.get("semi") is not None
+            if self.ellipsoid:
+                semi = np.asarray(state["semi"], float)
+                radius = semi[:, 0].copy()
+                q = np.asarray(state["q"], float) if state.get("q") is not None else \
+                    np.tile([1.0, 0.0, 0.0, 0.0], (len(semi), 1))
+            else:
+                radius = np.asarray(state["radius"], float).copy()
+            x = np.ascontiguousarray(state["x"], dtype=float).copy()
+            n = len(radius)
+            self.n = n
+            self.gravity = np.asarray(case.run.gravity, float)
+            self.material = Material(m.youngs_modulus, m.poisson_ratio, m.density, m.friction)
+            self.r_max = float(radius.max())
+            self._walls()
+            self._params(radius)
+            self.halo = 2.0 * self.r_max + self.prm[K.P_SKIN]
         pc = case.parallel
-        self.dom = par.Domain(self.comm, pc.blocks, self.box_lo, self.box_hi, self.halo,
-                              adaptive=pc.adaptive, rebalance_every=pc.rebalance_every)
+        try:        # the same layout on every rank: refused on every rank alike
+            self.dom = par.Domain(self.comm, pc.blocks, self.box_lo, self.box_hi, self.halo,
+                                  adaptive=pc.adaptive, rebalance_every=pc.rebalance_every)
+        except par.DecompositionError as exc:
+            raise on_all_ranks(cfg.ConfigError(f"{case.source}: {exc}")) from None
         self.rank, self.size = self.dom.rank, self.dom.size
         self.progress = progress and self.rank == 0
-        if self.dom.adaptive:
-            self.dom._even((x - radius[:, None]).min(axis=0), (x + radius[:, None]).max(axis=0))
-        if state.get("check", True):
-            self._check_inside(x, radius, (semi, q) if self.ellipsoid else None)
+        with par.collective(self.comm):
+            try:
+                if self.dom.adaptive:
+                    self.dom._even((x - radius[:, None]).min(axis=0),
+                                   (x + radius[:, None]).max(axis=0))
+            except par.DecompositionError as exc:
+                raise cfg.ConfigError(f"{case.source}: {exc}") from None
+            if state.get("check", True):
+                self._check_inside(x, radius, (semi, q) if self.ellipsoid else None)
         mine = self.dom.owner(x) == self.rank
         gid = np.arange(1, n + 1, dtype=np.int64) if state.get("gid") is None else \
             np.asarray(state["gid"], np.int64)
@@ -563,7 +606,7 @@ class Simulation:
         else:
             msg = (f"step {self.step}: the force on particle {g}{where} is not finite "
                    f"(overlap too large for dt?)")
-        raise RunError(msg)
+        raise on_all_ranks(RunError(msg))
 
     def advance(self, nsteps: int):
         """Advance ``nsteps`` steps; the last one records every contact."""
@@ -773,13 +816,10 @@ class Simulation:
     def save_checkpoint(self, path, overwrite=False):
         """Write everything the next step depends on (positions, velocities, this step's forces,
         every contact's spring, wall springs, energy counters) to HDF5 (collective; rank 0
-        writes), so that a run restarted with any number of ranks continues exactly as the
-        uninterrupted one would."""
-        import h5py
-
+        writes, through a temporary file published when complete), so that a run restarted
+        with any number of ranks continues exactly as the uninterrupted one would. The case's
+        [material] and particle count are recorded for ``--restart``'s checks."""
         p = Path(path)
-        if p.exists() and not overwrite:
-            raise cfg.ConfigError(f"{p}: exists; not overwritten (use --force)")
         self._springs_to_slots()
         n = self.nown
         rows = np.concatenate([self._owned_rows()[:, :31], self.F[:n], self.T[:n]] +
@@ -791,77 +831,41 @@ class Simulation:
         rows = self.dom.gather_rows(rows)
         slots = self.dom.gather_rows(slots)
         energy = self._sum(self.energy)
-        if self.rank == 0:
-            rows = rows[np.argsort(rows[:, 0], kind="stable")]
-            slots = slots[np.lexsort((slots[:, 1], slots[:, 0]))]
-            tmp = p.with_name(p.name + ".part")
-            with h5py.File(tmp, "w") as f:
-                f.attrs["format"] = "refdem-checkpoint"
-                f.attrs["schema_version"] = 2
-                f.attrs["step"] = self.step
-                f.attrs["time"] = self.time
-                f.attrs["case"] = str(self.case.source)
-                f.attrs["ranks"] = self.size
-                f["ids"] = rows[:, 0].astype(np.int64)
-                f["radius"] = rows[:, 1]
-                f["x"] = rows[:, 4:7]
-                f["v"] = rows[:, 7:10]
-                f["w"] = rows[:, 10:13]
-                f["whist"] = rows[:, 13:31].reshape(-1, 6, 3)
-                f["F"] = rows[:, 31:34]
-                f["T"] = rows[:, 34:37]
-                f["slots"] = slots
-                f["energy"] = energy
-                if self.ellipsoid:
-                    f["semi"] = rows[:, 37:40]
-                    f["q"] = rows[:, 40:44]
-                    f["L"] = rows[:, 44:47]
-            tmp.replace(p)
-        if self.size > 1:
-            self.comm.Barrier()
+        with par.collective(self.comm):         # rank 0 writes; every rank learns how it went
+            if self.rank == 0:
+                rows = rows[np.argsort(rows[:, 0], kind="stable")]
+                slots = slots[np.lexsort((slots[:, 1], slots[:, 0]))]
+                ckpt.write(p, self.step, self.time, self.case, self.size, rows, slots, energy,
+                           self.ellipsoid, overwrite=overwrite)
         return p
 
     @classmethod
-    def from_checkpoint(cls, path, case, **kwargs):
+    def from_checkpoint(cls, path, case, overrides=False, **kwargs):
         """A simulation of ``case`` (a Case, a dict or a TOML path) continued from a checkpoint
-        (written with any number of ranks)."""
-        import h5py
-
+        (a path, or a :class:`refdem.checkpoint.Checkpoint` already read), written with any
+        number of ranks. The checkpoint is checked completely first, and against the case: its
+        particle count and shape must be the case's; its radii (semi-axes) and material too,
+        unless ``overrides`` (then the checkpoint's particles run on with the case's
+        [material] and [run] settings). Raises ConfigError naming the file and what is wrong
+        (on every rank alike)."""
         case = case if isinstance(case, cfg.Case) else (
             cfg.from_dict(case) if isinstance(case, dict) else cfg.load(case))
-        p = Path(path)
-        try:
-            f = h5py.File(p, "r")
-        except OSError as exc:
-            raise cfg.ConfigError(f"{p}: not a readable checkpoint ({exc})") from None
-        with f:
-            if f.attrs.get("format") != "refdem-checkpoint":
-                raise cfg.ConfigError(f"{p}: not a refdem checkpoint")
-            if int(f.attrs.get("schema_version", 0)) != 2:
-                raise cfg.ConfigError(f"{p}: checkpoint schema {f.attrs.get('schema_version')} "
-                                      f"is not the one this refdem reads (2)")
-            state = {name: f[name][()] for name in ("ids", "radius", "x", "v", "w", "whist",
-                                                    "F", "T", "slots", "energy")}
-            for name in ("semi", "q", "L"):
-                if name in f:
-                    state[name] = f[name][()]
-            step, t = int(f.attrs["step"]), float(f.attrs["time"])
-        state["gid"] = state.pop("ids")
-        state["check"] = False
-        sim = cls(case, state=state, **kwargs)
+        comm = kwargs.get("comm") or par.world()
+        ck = path if isinstance(path, ckpt.Checkpoint) else \
+            ckpt.read_on_all_ranks(path, case, overrides, comm)
+        sim = cls(case, state=ck.state(), **kwargs)
         if sim.rank == 0:
-            sim.energy[:] = state["energy"]
-        sim.step, sim.time = step, t
+            sim.energy[:] = ck.arrays["energy"]
+        sim.step, sim.time = ck.step, ck.time
         sim._last_rows = sim._output_rows()
         return sim
 
     def write_data_file(self, path, overwrite=False):
         """Write the particles as a LAMMPS/LIGGGHTS data file (``atom_style granular`` /
         ``sphere``: ``id type diameter density x y z``, then ``Velocities``), so a peer engine
-        can start from the same state (one rank)."""
+        can start from the same state (one rank). Written through a temporary file: an existing
+        file is refused (``OutputExistsError``) unless ``overwrite``."""
         p = Path(path)
-        if p.exists() and not overwrite:
-            raise cfg.ConfigError(f"{p}: exists; not overwritten (use --force)")
         lo, hi = self.box_lo, self.box_hi
         density = self.case.material.density
         n = self.nown
@@ -878,7 +882,8 @@ class Simulation:
             v, w = self.v[k], self.w[k]
             lines.append(f"{self.gid[k]} {v[0]:.17g} {v[1]:.17g} {v[2]:.17g} "
                          f"{w[0]:.17g} {w[1]:.17g} {w[2]:.17g}")
-        p.write_text("\n".join(lines) + "\n")
+        with atomic_output(p, overwrite) as tmp:
+            tmp.write_text("\n".join(lines) + "\n")
         return p
 
     def trim(self, height):
@@ -925,19 +930,17 @@ class Simulation:
             print(f"refdem: warning: dt = {dt:g} s is {dt / self.rayleigh:.2f} of the Rayleigh "
                   f"time {self.rayleigh:.3g} s (above 0.5)", file=sys.stderr)
         out = self.out_dir
-        # every rank checks (the same shared files), so every rank stops alike
-        for name in ("frames.h5", "final.h5", "energy.csv", "grid_stress.csv", "checkpoint.h5"):
-            if (out / name).exists() and not self.overwrite:
-                raise cfg.ConfigError(f"{out / name}: exists; not overwritten (use --force)")
-        if root:
-            out.mkdir(parents=True, exist_ok=True)
-        if self.size > 1:
-            self.comm.Barrier()
         max_steps = r.steps if r.steps is not None else r.max_time_steps()
         if r.steps is not None and r.max_time is not None:
             max_steps = min(max_steps, r.max_time_steps())
-        writer = sg.FrameWriter(out / "frames.h5", overwrite=self.overwrite) \
-            if root and case.output.every > 0 and case.output.frames else None
+        writer = None
+        # rank 0 checks every target before the first step (and opens the frames file); every
+        # rank learns the outcome, so every rank stops alike
+        with par.collective(self.comm):
+            if root:
+                check_outputs(out, self.overwrite)
+                if case.output.every > 0 and case.output.frames:
+                    writer = sg.FrameWriter(out / "frames.h5", overwrite=self.overwrite)
         energy_rows, grid_rows = [], []
         t0 = time.perf_counter()
         self._t0, self._step0 = t0, self.step
@@ -945,83 +948,108 @@ class Simulation:
         at_rest = False
         rms = worst = float("nan")
         ck = case.output.checkpoint_every
+        stop = 0
+        frames_ok = False       # publish the frames appended (also after a RunError or a stop)
         # steps and max_time count from the start of the run, also after a restart
         phases = [("deposit", max(max_steps - self.step, 0))]
         try:
-            for phase, limit in phases:
-                begin = self.step
-                while self.step - begin < limit:
-                    chunk = r.check_every
-                    for every in (case.output.every, ck):
-                        if every > 0:
-                            chunk = min(chunk, every - (self.step % every))
-                    chunk = min(chunk, limit - (self.step - begin))
-                    self.advance(chunk)
-                    self._last_rows = self._output_rows()
-                    if case.output.every > 0 and self.step % case.output.every == 0:
-                        snap = self._snapshot_of(self._last_rows)
-                        if writer is not None:
-                            writer.append(snap)
-                        grid_rows.append(self._grid_rows())
-                        if case.output.blocks:
-                            self.write_blocks(out / "blocks" / f"blocks_{self.step:09d}.vtu")
-                    if ck > 0 and self.step % ck == 0:
-                        self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
-                    if self.step % r.check_every == 0 or self.step - begin >= limit:
-                        rms, worst = self.rest_measures()
-                        e = self.energies()
-                        e.update(step=self.step, time=self.time, rms_speed=rms,
-                                 max_unbalanced=worst)
-                        energy_rows.append(e)
-                        if r.until_rest and rms < r.rest_speed and worst < r.rest_force:
-                            at_rest = True
+            try:
+                for phase, limit in phases:
+                    begin = self.step
+                    while self.step - begin < limit:
+                        stop = self._stop_signal()
+                        if stop:
                             break
-                    now = time.perf_counter()
-                    if self.progress and now - last_log > 2.0:
-                        last_log = now
-                        self._log(phase, t0, begin, limit, rms, worst)
-                if phase == "deposit" and case.trim is not None and (at_rest or not r.until_rest):
-                    removed = self.trim(case.trim.height)
-                    if self.progress:
-                        print(f"refdem: trimmed {removed} particles above z = "
-                              f"{case.trim.height:g} m", file=sys.stderr)
-                    if case.trim.settle and r.until_rest:
-                        at_rest = False
-                        phases.append(("settle", max_steps))
-        except RunError as exc:
-            # the state at the end of the last good chunk, with the contacts of its last step
-            snap = self._snapshot_of(self._last_rows)
-            if root:
-                sg.write(out / "final.h5", snap, overwrite=True)
-            raise RunError(f"{exc}; the last good state was written") from None
+                        chunk = r.check_every
+                        for every in (case.output.every, ck):
+                            if every > 0:
+                                chunk = min(chunk, every - (self.step % every))
+                        chunk = min(chunk, limit - (self.step - begin))
+                        self.advance(chunk)
+                        self._last_rows = self._output_rows()
+                        if case.output.every > 0 and self.step % case.output.every == 0:
+                            snap = self._snapshot_of(self._last_rows)
+                            if writer is not None:
+                                writer.append(snap)
+                            grid_rows.append(self._grid_rows())
+                            if case.output.blocks:
+                                self.write_blocks(out / "blocks" / f"blocks_{self.step:09d}.vtu")
+                        if ck > 0 and self.step % ck == 0:
+                            self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
+                        if self.step % r.check_every == 0 or self.step - begin >= limit:
+                            rms, worst = self.rest_measures()
+                            e = self.energies()
+                            e.update(step=self.step, time=self.time, rms_speed=rms,
+                                     max_unbalanced=worst)
+                            energy_rows.append(e)
+                            if r.until_rest and rms < r.rest_speed and worst < r.rest_force:
+                                at_rest = True
+                                break
+                        now = time.perf_counter()
+                        if self.progress and now - last_log > 2.0:
+                            last_log = now
+                            self._log(phase, t0, begin, limit, rms, worst)
+                    if stop:
+                        break
+                    if phase == "deposit" and case.trim is not None and \
+                            (at_rest or not r.until_rest):
+                        removed = self.trim(case.trim.height)
+                        if self.progress:
+                            print(f"refdem: trimmed {removed} particles above z = "
+                                  f"{case.trim.height:g} m", file=sys.stderr)
+                        if case.trim.settle and r.until_rest:
+                            at_rest = False
+                            phases.append(("settle", max_steps))
+            except RunError as exc:
+                if not raised_on_all_ranks(exc):
+                    raise
+                # the state at the end of the last good chunk, with the contacts of its last step
+                snap = self._snapshot_of(self._last_rows)
+                with par.collective(self.comm):
+                    if root:
+                        sg.write(out / "final.h5", snap, overwrite=True)
+                frames_ok = True
+                raise on_all_ranks(RunError(f"{exc}; the last good state was written")) from None
+            frames_ok = True
         finally:
+            # local only (no collective: an error of this rank alone passes through here)
             if writer is not None:
-                writer.close()
+                if frames_ok:
+                    writer.close()
+                else:
+                    writer.abort()
+        if stop:
+            path = self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
+            raise on_all_ranks(Interrupted(stop, self.step, self.time, path))
         wall = time.perf_counter() - t0
         final = self.snapshot()
         meta_rest = at_rest if r.until_rest else None
-        if root:
-            sg.write(out / "final.h5", final, overwrite=self.overwrite)
+        with par.collective(self.comm):
+            if root:
+                sg.write(out / "final.h5", final, overwrite=self.overwrite)
         self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
         if not grid_rows:
             grid_rows.append(self._grid_rows())
         field = self.stress_field()
         migrated = int(self._sum([self.migrated])[0])
         cross = int(self._sum([self.cross_pair_steps])[0]) // 2
-        if root:
-            self._write_csv(out / "energy.csv", energy_rows)
-            self._write_csv(out / "grid_stress.csv", [row for rows in grid_rows for row in rows])
-            field.to_vtk(out / "grid_stress.vti", overwrite=True)
-            if r.until_rest and not at_rest and self.progress:
-                print(f"refdem: max_time reached at t = {self.time:g} s before rest (rms speed "
-                      f"{rms:.3g} m/s, largest unbalanced force {worst:.3g} x weight); the "
-                      f"final state is not at rest", file=sys.stderr)
-            with open(out / "run.txt", "w") as fh:
-                fh.write(f"steps {self.step}\ntime {self.time}\nat_rest {meta_rest}\n"
-                         f"rms_speed {rms}\nmax_unbalanced {worst}\nwall_seconds {wall}\n"
-                         f"ranks {self.size}\nblocks {' '.join(map(str, self.dom.shape))}\n"
-                         f"migrated {migrated}\ncross_block_contact_steps {cross}\n"
-                         f"rebuilds {self.rebuilds}\n")
+        with par.collective(self.comm):
+            if root:
+                self._write_csv(out / "energy.csv", energy_rows, self.overwrite)
+                self._write_csv(out / "grid_stress.csv",
+                                [row for rows in grid_rows for row in rows], self.overwrite)
+                field.to_vtk(out / "grid_stress.vti", overwrite=self.overwrite)
+                if r.until_rest and not at_rest and self.progress:
+                    print(f"refdem: max_time reached at t = {self.time:g} s before rest (rms "
+                          f"speed {rms:.3g} m/s, largest unbalanced force {worst:.3g} x "
+                          f"weight); the final state is not at rest", file=sys.stderr)
+                with atomic_output(out / "run.txt", self.overwrite) as tmp:
+                    tmp.write_text(
+                        f"steps {self.step}\ntime {self.time}\nat_rest {meta_rest}\n"
+                        f"rms_speed {rms}\nmax_unbalanced {worst}\nwall_seconds {wall}\n"
+                        f"ranks {self.size}\nblocks {' '.join(map(str, self.dom.shape))}\n"
+                        f"migrated {migrated}\ncross_block_contact_steps {cross}\n"
+                        f"rebuilds {self.rebuilds}\n")
         if self.progress:
             self._log("done", t0, 0, self.step, rms, worst)
             if self.size > 1:
@@ -1032,6 +1060,13 @@ class Simulation:
         return RunResult(self.step, self.time, bool(at_rest), float(rms), float(worst), wall,
                          self.n * steps_run / wall if wall > 0 else 0.0, out)
 
+    def _stop_signal(self):
+        """The signal (SIGINT, SIGTERM) that asked the run to stop, agreed by every rank (one
+        small Allreduce): all ranks stop at the same step; 0 to go on."""
+        buf = np.array([stop_requested()], np.int64)
+        self.dom.allreduce_max(buf)
+        return int(buf[0])
+
     def _grid_rows(self):
         field = self.stress_field()
         if self.rank != 0:
@@ -1041,9 +1076,10 @@ class Simulation:
         t.insert(1, "time", self.time)
         return t.to_dict("records")
 
-    def write_blocks(self, path):
+    def write_blocks(self, path, overwrite=None):
         """The block boundaries now (VTK unstructured grid, one hexahedron per block with its
-        rank and particle count; outer faces drawn at the particles' extent); collective."""
+        rank and particle count; outer faces drawn at the particles' extent); collective. An
+        existing file is refused unless ``overwrite`` (default: the simulation's)."""
         counts = np.zeros(self.size)
         counts[self.rank] = self.nown
         self.dom.allreduce_sum(counts)
@@ -1071,16 +1107,16 @@ class Simulation:
                                    np.full(len(cells), pv.CellType.HEXAHEDRON), pts)
         grid.cell_data["rank"] = np.arange(self.size)
         grid.cell_data["particles"] = counts
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        grid.save(str(path))
+        with atomic_output(path, self.overwrite if overwrite is None else overwrite) as tmp:
+            grid.save(str(tmp))
         return Path(path)
 
     @staticmethod
-    def _write_csv(path, rows):
+    def _write_csv(path, rows, overwrite=False):
         if not rows:
             return
         keys = list(rows[0])
-        with open(path, "w", newline="") as fh:
+        with atomic_output(path, overwrite) as tmp, open(tmp, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=keys)
             w.writeheader()
             for row in rows:

@@ -1,0 +1,263 @@
+"""Checkpoint files (``checkpoint.h5``): what :meth:`Simulation.save_checkpoint` writes and
+``refdem run --restart`` reads.
+
+Reading checks the whole file before anything uses it: a file that is missing, not HDF5,
+truncated, not a refdem checkpoint, or lacks a dataset or attribute, is one
+:class:`~refdem.config.ConfigError` naming the file and what is missing. :func:`check_case` then
+compares the checkpoint with the case it is continued with (count, shape, radii or semi-axes,
+material). Needs numpy and h5py only, so a bad restart is refused before the engine loads.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import parallel as par
+from .config import ConfigError
+from .errors import on_all_ranks
+
+FORMAT = "refdem-checkpoint"
+SCHEMA_VERSION = 2
+# dataset -> shape after the particle count n (None: the first axis is not n)
+DATASETS = {"ids": (), "radius": (), "x": (3,), "v": (3,), "w": (3,), "whist": (6, 3),
+            "F": (3,), "T": (3,), "slots": None, "energy": None}
+ELLIPSOID_DATASETS = {"semi": (3,), "q": (4,), "L": (3,)}
+
+
+@dataclass
+class Checkpoint:
+    path: Path
+    step: int
+    time: float
+    arrays: dict                  # dataset name -> array
+    material: dict | None         # the [material] it was written with (None: older file)
+    case_count: int | None        # the case's [particles] count (None: older file)
+
+    @property
+    def n(self):
+        return len(self.arrays["ids"])
+
+    @property
+    def ellipsoid(self):
+        return "semi" in self.arrays
+
+    def state(self):
+        """The ``state=`` of a :class:`~refdem.Simulation` continuing from here."""
+        state = {k: v for k, v in self.arrays.items() if k not in ("ids", "energy")}
+        state["gid"] = self.arrays["ids"]
+        state["check"] = False
+        return state
+
+    def digest(self) -> bytes:
+        """A digest of everything read (ranks compare theirs: the same file on every node)."""
+        h = hashlib.sha256(f"{self.step} {self.time!r} {self.material!r}".encode())
+        for name in sorted(self.arrays):
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(self.arrays[name]).tobytes())
+        return h.digest()
+
+
+def _fail(path, what):
+    raise ConfigError(f"{path}: {what}")
+
+
+def _reason(exc):
+    """The useful part of an h5py / HDF5 message (the text in its last parentheses)."""
+    text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    if text.endswith(")") and "(" in text:
+        text = text[text.rindex("(") + 1:-1]
+    return text
+
+
+def _text(value):
+    return value.decode() if isinstance(value, bytes) else value
+
+
+def read(path) -> Checkpoint:
+    """Read and check a checkpoint (see the module docstring)."""
+    p = Path(path)
+    expected = "expected a checkpoint.h5 written by refdem run"
+    if not p.exists():
+        _fail(p, f"no such file, {expected}")
+    if p.is_dir():
+        _fail(p, f"is a directory, {expected}")
+    import h5py
+
+    try:
+        f = h5py.File(p, "r")
+    except OSError as exc:
+        _fail(p, f"not a readable HDF5 file ({_reason(exc)}), {expected}")
+    try:
+        with f:
+            return _read(p, f, h5py)
+    except ConfigError:
+        raise
+    except (OSError, KeyError, RuntimeError, ValueError, TypeError) as exc:
+        _fail(p, f"damaged checkpoint ({_reason(exc)}), {expected}")
+
+
+def _read(p, f, h5py):
+    fmt = _text(f.attrs.get("format"))
+    if fmt != FORMAT:
+        _fail(p, f"not a refdem checkpoint (format attribute {fmt!r}), expected format "
+                 f"{FORMAT!r} (a checkpoint.h5 of refdem run)")
+    schema = f.attrs.get("schema_version")
+    if schema is None or int(schema) != SCHEMA_VERSION:
+        _fail(p, f"checkpoint schema {schema} is not the one this refdem reads, expected "
+                 f"schema_version {SCHEMA_VERSION}")
+    for name in ("step", "time"):
+        if name not in f.attrs:
+            _fail(p, f"incomplete checkpoint: attribute '{name}' is missing, expected the "
+                     f"step and time of the state")
+    step, t = f.attrs["step"], f.attrs["time"]
+    if not (np.ndim(step) == 0 and float(step).is_integer() and step >= 0):
+        _fail(p, f"attribute 'step' = {step!r}, expected an integer >= 0")
+    if not (np.ndim(t) == 0 and math.isfinite(float(t)) and t >= 0):
+        _fail(p, f"attribute 'time' = {t!r}, expected a finite time >= 0 (s)")
+    names = dict(DATASETS)
+    present = [k for k in ELLIPSOID_DATASETS if k in f]
+    if present:                        # ellipsoids: all three or none
+        names.update(ELLIPSOID_DATASETS)
+    arrays = {}
+    for name in names:
+        if name not in f:
+            _fail(p, f"incomplete checkpoint: dataset '{name}' is missing, expected "
+                     f"{', '.join(names)}")
+        obj = f[name]
+        if not isinstance(obj, h5py.Dataset):
+            _fail(p, f"'{name}' is a group, expected a dataset")
+        try:
+            data = obj[()]
+        except (OSError, RuntimeError, ValueError, TypeError) as exc:
+            _fail(p, f"damaged checkpoint: dataset '{name}' cannot be read ({_reason(exc)})")
+        if not isinstance(data, np.ndarray) or data.dtype.kind not in "iuf":
+            _fail(p, f"dataset '{name}' is not numeric, expected numbers")
+        arrays[name] = data
+    n = len(arrays["ids"]) if arrays["ids"].ndim == 1 else -1
+    if n <= 0:
+        _fail(p, f"dataset 'ids' has shape {arrays['ids'].shape}, expected (n,) with n >= 1 "
+                 f"particles")
+    for name, tail in names.items():
+        want = (n, *tail) if tail is not None else None
+        if name == "slots":
+            want = (arrays["slots"].shape[0], 5) if arrays["slots"].ndim == 2 else (0, 5)
+        elif name == "energy":
+            want = (3,)
+        if arrays[name].shape != want:
+            _fail(p, f"dataset '{name}' has shape {arrays[name].shape}, expected {want}")
+        if not np.all(np.isfinite(arrays[name])):
+            _fail(p, f"dataset '{name}' holds non-finite values, expected finite numbers")
+    ids = arrays["ids"]
+    if arrays["ids"].dtype.kind == "f" and not np.all(ids == np.round(ids)):
+        _fail(p, "dataset 'ids' holds non-integers, expected particle ids 1, 2, ...")
+    ids = arrays["ids"] = ids.astype(np.int64)
+    if ids.min() < 1 or len(np.unique(ids)) != n:
+        _fail(p, "dataset 'ids' holds repeated or non-positive ids, expected distinct ids >= 1")
+    if not np.all(arrays["radius"] > 0) or (present and not np.all(arrays["semi"] > 0)):
+        _fail(p, "non-positive radii or semi-axes, expected sizes > 0 (m)")
+    material = f.attrs.get("material")
+    try:
+        material = json.loads(_text(material)) if material is not None else None
+    except ValueError:
+        _fail(p, "attribute 'material' is not JSON, expected the [material] of the run")
+    count = f.attrs.get("case_count")
+    return Checkpoint(p, int(step), float(t), arrays, material,
+                      int(count) if count is not None else None)
+
+
+def read_on_all_ranks(path, case, overrides=False, comm=None) -> Checkpoint:
+    """:func:`read` and :func:`check_case` on every rank of ``comm`` (collective): a rank that
+    cannot read the file, or reads another file than rank 0, stops every rank with one
+    message."""
+    comm = comm if comm is not None else par.world()
+    with par.collective(comm):
+        ck = read(path)
+        check_case(ck, case, overrides)
+    other = par.ranks_differing(comm, ck.digest())
+    if other:
+        raise on_all_ranks(ConfigError(
+            f"{path}: rank {other[0]} read another checkpoint than rank 0, expected the same "
+            f"file on every rank (a path relative to another directory?)"))
+    return ck
+
+
+def check_case(ck: Checkpoint, case, overrides=False):
+    """Refuse to continue ``ck`` with a case it does not belong to: a different particle count or
+    shape always; different radii (semi-axes) or material unless ``overrides`` (then the
+    checkpoint's particles run on with the case's material and run settings)."""
+    p, src = ck.path, case.source
+    hint = "use --restart-overrides to run on with the case's settings"
+    shape = "ellipsoid" if ck.ellipsoid else "sphere"
+    if shape != case.particles.shape:
+        _fail(p, f"holds {shape}s, but {src} has [particles] shape = "
+                 f"{case.particles.shape!r}, expected the checkpoint's shape")
+    count = ck.case_count if ck.case_count is not None else ck.n
+    ids = ck.arrays["ids"]
+    if count != case.particles.count or ids.max() > case.particles.count:
+        trimmed = f" (of {count} before [trim])" if count != ck.n else ""
+        _fail(p, f"holds {ck.n} particles{trimmed}, but {src} has [particles] count = "
+                 f"{case.particles.count}, expected the same count")
+    if overrides:
+        return
+    if ck.material is not None:
+        mine = asdict(case.material)
+        diff = [k for k in mine if k in ck.material and ck.material[k] != mine[k]]
+        if diff:
+            what = ", ".join(f"{k} = {ck.material[k]!r} (case: {mine[k]!r})" for k in diff)
+            _fail(p, f"was written with another [material] than {src}: {what}; expected the "
+                     f"same material ({hint})")
+    from . import placement
+
+    radius = placement.radii(case, np.random.default_rng(case.particles.seed))[ids - 1]
+    if ck.ellipsoid:
+        ba, ca = case.particles.aspect
+        want, got, what = radius[:, None] * np.array([1.0, ba, ca]), ck.arrays["semi"], \
+            "semi-axes"
+    else:
+        want, got, what = radius, ck.arrays["radius"], "radius"
+    bad = ~np.isclose(got, want, rtol=1e-12, atol=0.0)
+    if bad.ndim > 1:
+        bad = bad.any(axis=1)
+    if bad.any():
+        k = int(np.flatnonzero(bad)[0])
+        _fail(p, f"particle {ids[k]} has {what} {np.round(got[k], 9).tolist()} m, but {src}'s "
+                 f"[particles] give {np.round(want[k], 9).tolist()} m ({int(bad.sum())} of {ck.n} "
+                 f"particles differ); expected the case's particles ({hint})")
+
+
+def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, overwrite=False):
+    """Write a checkpoint (rank 0; ``rows`` in id order as ``save_checkpoint`` gathers them)
+    through an atomic output: a failed or interrupted write leaves no file under ``path``."""
+    import h5py
+    from stressgrid.output.files import atomic_output
+
+    with atomic_output(path, overwrite) as tmp, h5py.File(tmp, "w") as f:
+        f.attrs["format"] = FORMAT
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        f.attrs["step"] = step
+        f.attrs["time"] = time
+        f.attrs["case"] = str(case.source)
+        f.attrs["ranks"] = ranks
+        f.attrs["case_count"] = case.particles.count
+        f.attrs["material"] = json.dumps(asdict(case.material))
+        f["ids"] = rows[:, 0].astype(np.int64)
+        f["radius"] = rows[:, 1]
+        f["x"] = rows[:, 4:7]
+        f["v"] = rows[:, 7:10]
+        f["w"] = rows[:, 10:13]
+        f["whist"] = rows[:, 13:31].reshape(-1, 6, 3)
+        f["F"] = rows[:, 31:34]
+        f["T"] = rows[:, 34:37]
+        f["slots"] = slots
+        f["energy"] = energy
+        if ellipsoid:
+            f["semi"] = rows[:, 37:40]
+            f["q"] = rows[:, 40:44]
+            f["L"] = rows[:, 44:47]
+    return Path(path)
