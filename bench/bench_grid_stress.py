@@ -1,12 +1,14 @@
 """Benchmark: grid_stress on millions of contacts from in-memory arrays (one core).
 
-Run by hand:  .venv/bin/python bench/bench_grid_stress.py [--side 100] [--grid 50]
+Run by hand:  .venv/bin/python bench/bench_grid_stress.py [--side 100] [--grid 50] [--shuffle]
 Writes nothing; paste the printed lines into docs/performance.md.
 
 The assembly is a jittered cubic lattice of side**3 spheres with its 6-connected neighbours in
 contact (side = 100 gives 1,000,000 particles and 2,970,000 contacts) and a floor contact under
 the bottom layer; forces are random. Timings exclude numba compilation (a warm-up call on a
-tiny snapshot first) and Snapshot construction (reported separately).
+tiny snapshot first) and Snapshot construction (reported separately). ``--shuffle`` permutes
+the particle rows, renumbers the ids at random and permutes the contact rows, as real dumps are
+(YADE and MercuryDPM interaction lists, LAMMPS after atom sorting, per-processor files).
 """
 
 from __future__ import annotations
@@ -55,6 +57,23 @@ def lattice(side: int, seed: int = 0):
     return particles, contacts, walls, nbytes
 
 
+def shuffle(particles, contacts, walls, seed=1):
+    """Rows of particles and contacts in random order, ids a random permutation."""
+    rng = np.random.default_rng(seed)
+    n = len(particles["id"])
+    new_id = rng.permutation(n) + 1
+    prow = rng.permutation(n)
+    particles = {k: np.asarray(v)[prow] for k, v in particles.items()}
+    particles["id"] = new_id[prow]
+    crow = rng.permutation(len(contacts["i"]))
+    contacts = {k: np.asarray(v)[crow] for k, v in contacts.items()}
+    contacts["i"] = new_id[contacts["i"]]
+    contacts["j"] = new_id[contacts["j"]]
+    walls = dict(walls)
+    walls["i"] = new_id[np.asarray(walls["i"])]
+    return particles, contacts, walls
+
+
 def best(fn, repeat=3):
     times = []
     for _ in range(repeat):
@@ -68,17 +87,21 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--side", type=int, default=100)
     ap.add_argument("--grid", type=int, default=50)
+    ap.add_argument("--shuffle", action="store_true", help="rows and ids in random order")
     args = ap.parse_args()
     small = sg.examples.random_assembly(30, seed=0)
     sg.grid_stress(small, "all", (2, 2, 2))                       # compile / load the kernels
     particles, contacts, walls, nbytes = lattice(args.side)
+    if args.shuffle:
+        particles, contacts, walls = shuffle(particles, contacts, walls)
     t = time.perf_counter()
     snap = sg.Snapshot(particles, contacts, walls)
     t_build = time.perf_counter() - t
     nc = snap.n_contacts
     shape = (args.grid,) * 3
     print(f"{snap.n_particles:,} particles, {nc:,} contacts, {snap.n_wall_contacts:,} wall "
-          f"contacts; input arrays {nbytes / 2**20:.0f} MiB; grid {shape}; "
+          f"contacts ({'shuffled' if args.shuffle else 'lattice order'}); input arrays "
+          f"{nbytes / 2**20:.0f} MiB; grid {shape}; "
           f"OMP/numba threads {os.environ.get('NUMBA_NUM_THREADS', 'default')}")
     print(f"Snapshot construction and validation: {t_build:.3f} s")
     t_bagi = best(lambda: sg.grid_stress(snap, "bagi", shape))

@@ -102,9 +102,10 @@ def _external_side(buf, cell, x, p, d, f0, f1, f2, s, origin):
 
 
 @_jit
-def accumulate_sides(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal,
-                     wi, wpoint, wforce, origin, period, buf):
-    """Add every contact side of an owned particle in a cell to that cell's sums.
+def _sides_in(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal, wi, wpoint, wforce,
+              origin, period, buf, lo, hi):
+    """Add every contact side of an owned particle in a cell of ``[lo, hi)`` to that cell's
+    sums.
 
     A particle–particle contact has two sides: (i, f) and (j, -f). A side is *internal* when the
     other particle is in the same cell; its ``f ⊗ (c - x_p)`` goes to ``S_IN`` (the two sides of
@@ -112,6 +113,9 @@ def accumulate_sides(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal
     go to ``S_EX`` and, with the contact point measured from the origin, to ``D_EX``. Each side
     adds ``n ⊗ n`` to the fabric sum (``n`` the contact normal, or the direction from the centroid
     to the contact point when no normal is given).
+
+    Each cell's sums are added in contact order whatever ``[lo, hi)`` is, so splitting the cells
+    into ranges (one a thread) gives bitwise the sums of one pass over all cells.
     """
     di = np.empty(3)
     dj = np.empty(3)
@@ -121,8 +125,8 @@ def accumulate_sides(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal
         j = cj[k]
         celli = pcell[i]
         cellj = pcell[j]
-        usei = celli >= 0 and owned[i]
-        usej = cellj >= 0 and owned[j]
+        usei = celli >= lo and celli < hi and owned[i]
+        usej = cellj >= lo and cellj < hi and owned[j]
         if not (usei or usej):
             continue
         f0 = cforce[k, 0]
@@ -175,7 +179,7 @@ def accumulate_sides(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal
     for k in range(wi.shape[0]):
         p = wi[k]
         cell = pcell[p]
-        if cell < 0 or not owned[p]:
+        if cell < lo or cell >= hi or not owned[p]:
             continue
         for a in range(3):
             d[a] = wpoint[k, a] - x[p, a]
@@ -183,6 +187,31 @@ def accumulate_sides(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal
         _external_side(buf, cell, x, p, d, wforce[k, 0], wforce[k, 1], wforce[k, 2], 1.0,
                        origin)
         buf[cell, sc + C_WALL] += 1.0
+
+
+@_jit
+def accumulate_sides(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal,
+                     wi, wpoint, wforce, origin, period, buf):
+    """Add every contact side of an owned particle in a cell to that cell's sums (one thread;
+    see :func:`_sides_in`)."""
+    _sides_in(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal, wi, wpoint, wforce,
+              origin, period, buf, 0, buf.shape[0])
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def accumulate_sides_parallel(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal,
+                              wi, wpoint, wforce, origin, period, buf, parts):
+    """:func:`accumulate_sides` on every thread: the cells are split into ``parts`` ranges of
+    consecutive cells, and each range's sides are summed by one thread, which scans every
+    contact but adds only its own cells' sides. A cell's sums are made by one thread in contact
+    order, so the result is bitwise that of the one-thread pass, whatever ``parts`` and the
+    number of threads (no atomics, no merging)."""
+    n = buf.shape[0]
+    for t in numba.prange(parts):
+        lo = (n * t) // parts
+        hi = (n * (t + 1)) // parts
+        _sides_in(pcell, owned, x, ci, cj, cpoint, cforce, normal, use_normal, wi, wpoint,
+                  wforce, origin, period, buf, lo, hi)
 
 
 @_jit

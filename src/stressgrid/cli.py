@@ -580,6 +580,9 @@ def build_parser():
     ap = _Parser(prog="stressgrid", description=__doc__)
     ap.add_argument("--version", action="version", version=f"stressgrid {sg.__version__}")
     ap.add_argument("--debug", action="store_true", help="show tracebacks")
+    ap.add_argument("--threads", type=_positive_int, metavar="N",
+                    help="threads of the compiled kernels (default: NUMBA_NUM_THREADS, or every "
+                         "core); results do not depend on it")
     sub = ap.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("compare-formulas", help="every formula's tensor and RAI for one region")
@@ -682,6 +685,11 @@ def main(argv=None):
     except SystemExit as exc:        # usage errors (exit 2), --help and --version (exit 0)
         return exc.code
     try:
+        if args.threads is not None:
+            try:
+                sg.set_threads(args.threads)
+            except sg.InputError as exc:
+                raise UsageError(f"--threads: {exc}") from None
         if hasattr(args, "input"):
             _split_inputs(args)
         args.func(args)

@@ -13,7 +13,7 @@ from .geometry import Box, Grid, Region, _vec3, show
 from .kinematics import contact_sums
 from .measures import asymmetry, rai
 from .snapshot import Snapshot
-from .sums import partial_sums
+from .sums import partial_sums, sides
 
 __all__ = ["stress", "grid_stress", "compare", "sweep", "default_region", "self_checks",
            "region_counts", "particle_stress", "series"]
@@ -190,9 +190,9 @@ def particle_stress(snap) -> np.ndarray:
     buf = np.zeros((n, K.WIDTH))
     cells = np.arange(n, dtype=np.int64)
     normal = snap.normal if snap.normal is not None else np.zeros((0, 3))
-    K.accumulate_sides(cells, np.ones(n, np.bool_), snap.x, snap.ci, snap.cj, snap.cpoint,
-                       snap.cforce, normal, snap.normal is not None, snap.wi, snap.wpoint,
-                       snap.wforce, np.zeros(3), snap.period, buf)
+    sides(cells, np.ones(n, np.bool_), snap.x, snap.ci, snap.cj, snap.cpoint, snap.cforce,
+          normal, snap.normal is not None, snap.wi, snap.wpoint, snap.wforce, np.zeros(3),
+          snap.period, buf)
     return K.combine(buf, K.BAGI, np.ascontiguousarray(snap.volume_p))
 
 

@@ -41,6 +41,18 @@ def _positions(snap, target) -> np.ndarray:
     return wrap_into(snap.x, lo, snap.period)
 
 
+def sides(*args):
+    """Contact sides into the per-cell buffer, on every thread when there are several (the
+    sums are bitwise the same: see :func:`stressgrid._kernels.accumulate_sides_parallel`)."""
+    import numba
+
+    nthreads = numba.get_num_threads()
+    if nthreads > 1 and args[-1].shape[0] > 1:
+        K.accumulate_sides_parallel(*args, nthreads)
+    else:
+        K.accumulate_sides(*args)
+
+
 def cell_membership(snap, target) -> np.ndarray:
     """Cell number of each particle (-1 when in no cell) for a Grid, Box or Region."""
     if not isinstance(target, (Grid, Box, Region)):
@@ -210,9 +222,8 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
     if contact_terms:
         use_normal = snap.normal is not None
         normal = snap.normal if use_normal else np.zeros((0, 3))
-        K.accumulate_sides(pcell, owned, x, snap.ci, snap.cj, snap.cpoint, snap.cforce,
-                           normal, use_normal, snap.wi, snap.wpoint, snap.wforce, ps.origin,
-                           snap.period, ps.buffer)
+        sides(pcell, owned, x, snap.ci, snap.cj, snap.cpoint, snap.cforce, normal, use_normal,
+              snap.wi, snap.wpoint, snap.wforce, ps.origin, snap.period, ps.buffer)
     if particle_terms:
         need_acc = "acc" in terms
         need_rot = "rot" in terms
