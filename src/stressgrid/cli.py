@@ -13,6 +13,7 @@ import stressgrid as sg
 from stressgrid.field import COMPONENTS
 from stressgrid.io import formats as _formats
 from stressgrid.io import read as _read
+from stressgrid.output.files import write_csv
 
 
 class UsageError(sg.InputError):
@@ -342,12 +343,11 @@ def cmd_grid(args):
             field.to_vtk(out, overwrite=args.force)
         elif suffix in (".h5", ".hdf5"):
             field.to_h5(out, overwrite=args.force)
+        elif suffix == ".csv":
+            write_csv(field.to_frame(), out, args.force)
         else:
             with atomic_output(out, args.force) as tmp:
-                if suffix == ".csv":
-                    field.to_frame().to_csv(tmp, index=False, float_format="%.9g")
-                else:
-                    field.to_frame().to_parquet(tmp, index=False)
+                field.to_frame().to_parquet(tmp, index=False)
     zz = field.component("zz")[field.count > 0]
     rai = np.where(field.count > 0, field.rai(), -1)
     worst = np.unravel_index(int(np.argmax(rai)), field.shape)
@@ -367,8 +367,6 @@ def cmd_grid(args):
 
 
 def cmd_sweep(args):
-    from stressgrid.output import atomic_output
-
     out, plot = _targets(args, ("-o", args.output, (".csv",)), ("--plot", args.plot, (".png",)))
     shapes = [_shape(s, "--shapes") for s in args.shapes.split(",")]
     probes = "center" if args.probe == "center" else [_floats(args.probe, 3, "--probe")]
@@ -382,8 +380,7 @@ def cmd_sweep(args):
     table = sg.sweep(snap, args.formula, shapes, probes=probes, bounds=bounds)
     cols = ["shape", "count"] + ["s_" + c for c in COMPONENTS] + ["rai", "whole_region_check"]
     if out is not None:
-        with atomic_output(out, args.force) as tmp:
-            table.to_csv(tmp, index=False, float_format="%.9g")
+        write_csv(table, out, args.force)
         print(f"wrote {out}", file=sys.stderr)
     else:
         print(table[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
@@ -447,14 +444,19 @@ def cmd_series(args):
                              + (f", t = {snap.meta['time']:.4g} s" if snap.meta.get("time")
                                 is not None else ""))
 
-    with reader, Progress(len(range(0, len(reader), args.every)), "frames", "series ") as bar:
-        table = sg.series(reader, args.formula, shape, bounds=bounds, every=args.every,
-                          progress=bar.update, on_field=draw)
+    comm = _mpi_world()
+    rank, size = (comm.Get_rank(), comm.Get_size()) if comm is not None else (0, 1)
+    with reader:
+        indices = range(0, len(reader), args.every)
+        with Progress(len(indices[rank::size]), "frames",
+                      "series " if size == 1 else f"series (rank {rank} of {size}) ",
+                      enabled=rank == 0) as bar:
+            table = sg.series(reader, args.formula, shape, bounds=bounds, every=args.every,
+                              progress=bar.update, on_field=draw, jobs=args.jobs, comm=comm)
+    if table is None:           # an MPI rank other than 0: rank 0 writes
+        return
     if out is not None:
-        from stressgrid.output import atomic_output
-
-        with atomic_output(out, args.force) as tmp:
-            table.to_csv(tmp, index=False, float_format="%.9g")
+        write_csv(table, out, args.force)
         print(f"wrote {out}", file=sys.stderr)
     else:
         cols = ["frame", "step", "time", "ix", "iy", "iz", "count", "s_zz", "rai"]
@@ -464,6 +466,22 @@ def cmd_series(args):
         print(f"wrote {plot}", file=sys.stderr)
     if movie is not None:
         print(f"wrote {len(table['frame'].unique())} frames into {movie}/", file=sys.stderr)
+
+
+def _mpi_world():
+    """MPI_COMM_WORLD when launched by mpiexec with several ranks (MPICH, Open MPI), else None
+    (mpi4py is imported only then)."""
+    import os
+
+    for key in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE"):
+        try:
+            if int(os.environ.get(key, "1")) > 1:
+                from mpi4py import MPI
+
+                return MPI.COMM_WORLD
+        except ValueError:
+            pass
+    return None
 
 
 def cmd_info(args):
@@ -645,6 +663,9 @@ def build_parser():
     p.add_argument("-o", "--output", help="series table (.csv)")
     p.add_argument("--plot", help="figure of the central column against time (.png)")
     p.add_argument("--movie", help="a directory for one slice image per frame")
+    p.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
+                   help="frames computed by N processes of this machine (under mpiexec the "
+                        "frames are spread over the ranks instead); the table is the same")
     p.set_defaults(func=cmd_series)
 
     p = sub.add_parser("info", help="what was read, and the self-checks")
@@ -696,38 +717,51 @@ def main(argv=None):
     except UsageError as exc:
         if args.debug:
             raise
-        print(f"stressgrid: error: {_one_line(exc)}", file=sys.stderr)
+        _say(f"stressgrid: error: {_one_line(exc)}")
         return 2
     except (sg.InputError, OSError) as exc:
         if args.debug:
             raise
         if isinstance(exc, BrokenPipeError):
             return _closed_pipe()
-        print(f"stressgrid: error: {_one_line(exc)}", file=sys.stderr)
+        _say(f"stressgrid: error: {_one_line(exc)}")
         return 1
     except KeyboardInterrupt:
         if args.debug:
             raise
-        print("stressgrid: interrupted; no output was written under its final name",
-              file=sys.stderr)
+        _say("stressgrid: interrupted; no output was written under its final name")
         return 130
     except MemoryError:
         if args.debug:
             raise
-        print("stressgrid: error: out of memory (a smaller grid, or fewer frames at once)",
-              file=sys.stderr)
+        _say("stressgrid: error: out of memory (a smaller grid, or fewer frames at once)")
         return 1
     except Exception as exc:         # a bug: one line, not a traceback, and how to see it
         if args.debug:
             raise
-        print(f"stressgrid: internal error: {type(exc).__name__}: {_one_line(exc)} (run with "
-              f"--debug for the traceback, and please report it)", file=sys.stderr)
+        _say(f"stressgrid: internal error: {type(exc).__name__}: {_one_line(exc)} (run with "
+             f"--debug for the traceback, and please report it)")
         return 1
     try:
         sys.stdout.flush()
     except BrokenPipeError:
         return _closed_pipe()
     return 0
+
+
+def _quiet_rank():
+    """Under mpiexec every rank meets a shared error alike: rank 0 alone says it."""
+    import os
+
+    for key in ("PMI_RANK", "OMPI_COMM_WORLD_RANK"):
+        if os.environ.get(key, "0") not in ("", "0"):
+            return True
+    return False
+
+
+def _say(text):
+    if not _quiet_rank():
+        print(text, file=sys.stderr)
 
 
 def _one_line(exc):

@@ -305,7 +305,7 @@ def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0,
 
 
 def series(frames, formula, shape, bounds="follow", every=1, origin=(0.0, 0.0, 0.0),
-           kinematics="auto", progress=None, on_field=None):
+           kinematics="auto", progress=None, on_field=None, jobs=1, comm=None):
     """Grid stress over the frames of a run (the paper's Section 8).
 
     Parameters
@@ -319,38 +319,121 @@ def series(frames, formula, shape, bounds="follow", every=1, origin=(0.0, 0.0, 0
     progress : callable, optional
         Called once per frame done (e.g. a progress bar's ``update``).
     on_field : callable, optional
-        Called with ``(frame_index, snapshot, field)`` for each frame (e.g. to draw it).
+        Called with ``(frame_index, snapshot, field)`` for each frame (e.g. to draw it); with
+        ``jobs`` or ``comm`` it runs in the process that computed the frame.
+    jobs : int
+        Frames computed by this many processes of this machine (forked; each uses one thread).
+    comm : mpi4py communicator, optional
+        Frames spread over its ranks (rank r takes every P-th frame from the r-th); the table
+        is gathered on rank 0, and the other ranks return None.
 
-    Returns a tidy DataFrame: one row per (frame, cell).
+    Returns a tidy DataFrame: one row per (frame, cell), in frame order. It is bitwise the same
+    whatever ``jobs``, the number of ranks and the number of threads.
     """
     name = one_formula(formula)
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:
         raise InputError(f"every: got {show(every)}, expected a positive integer")
-    indices = range(0, len(frames), int(every))
+    if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
+        raise InputError(f"jobs: got {show(jobs)}, expected a positive integer")
+    indices = list(range(0, len(frames), int(every)))
     fixed = None
     if not isinstance(bounds, str):
         fixed = tuple(_vec3(b, "bounds") for b in bounds)
     elif bounds not in ("follow", "fixed"):
         raise InputError(f"bounds: got {show(bounds)}, expected 'follow', 'fixed' or (lo, hi)")
-    tables = []
-    for k in indices:
-        snap = frames[k]
-        if bounds == "fixed" and fixed is None:
-            fixed = snap.extent()
-        grid = Grid(*(fixed if fixed is not None else snap.extent()), shape)
-        field = grid_stress(snap, name, grid, origin=origin, kinematics=kinematics)
+    if bounds == "fixed" and indices:
+        fixed = frames[indices[0]].extent()
+    job = _SeriesJob(frames, name, shape, fixed, origin, kinematics, on_field)
+    if comm is not None and comm.Get_size() > 1:
+        rank, size = comm.Get_rank(), comm.Get_size()
+        mine, error = [], None
+        try:
+            for k in indices[rank::size]:
+                mine.append((k, job(k)))
+                if progress is not None:
+                    progress()
+        except InputError as exc:
+            error = str(exc)
+        except Exception as exc:        # a bug on one rank: still end every rank together
+            error = f"rank {rank}: {type(exc).__name__}: {exc}"
+        # every rank learns of a failure before the gather (a failed rank must not leave the
+        # others waiting in it)
+        errors = [e for e in comm.allgather(error) if e is not None]
+        if errors:
+            raise InputError(errors[0])
+        parts = comm.gather(mine, root=0)
+        if rank != 0:
+            return None
+        tables = [t for _, t in sorted((kt for part in parts for kt in part),
+                                       key=lambda kt: kt[0])]
+    elif jobs > 1 and len(indices) > 1:
+        tables = _series_processes(job, indices, jobs, progress)
+    else:
+        tables = []
+        for k in indices:
+            tables.append(job(k))
+            if progress is not None:
+                progress()
+    out = pd.concat(tables, ignore_index=True)
+    out.attrs["formula"] = name
+    return out
+
+
+class _SeriesJob:
+    """One frame of a series: read, grid, stress, table (and the caller's on_field)."""
+
+    def __init__(self, frames, name, shape, fixed, origin, kinematics, on_field):
+        self.frames, self.name, self.shape, self.fixed = frames, name, shape, fixed
+        self.origin, self.kinematics, self.on_field = origin, kinematics, on_field
+
+    def __call__(self, k):
+        snap = self.frames[k]
+        grid = Grid(*(self.fixed if self.fixed is not None else snap.extent()), self.shape)
+        field = grid_stress(snap, self.name, grid, origin=self.origin,
+                            kinematics=self.kinematics)
         t = field.to_frame()
         t.insert(0, "frame", k)
         t.insert(1, "step", snap.meta.get("step"))
         t.insert(2, "time", snap.meta.get("time"))
-        tables.append(t)
-        if on_field is not None:
-            on_field(k, snap, field)
-        if progress is not None:
-            progress()
-    out = pd.concat(tables, ignore_index=True)
-    out.attrs["formula"] = name
-    return out
+        if self.on_field is not None:
+            self.on_field(k, snap, field)
+        return t
+
+
+_JOB = None        # the series job a forked worker runs (inherited at fork)
+
+
+def _series_worker(k):
+    try:
+        return _JOB(k)
+    except InputError as exc:       # a plain InputError crosses the process boundary intact
+        raise InputError(str(exc)) from None
+
+
+def _series_worker_init():
+    from .threads import set_threads
+
+    set_threads(1)          # one thread a process: the processes are the parallelism
+
+
+def _series_processes(job, indices, jobs, progress):
+    """The frames on ``jobs`` forked processes, results in frame order. Forking shares the
+    reader and the callbacks without pickling them; each worker runs one-thread kernels only."""
+    import multiprocessing as mp
+
+    global _JOB
+    _JOB = job
+    ctx = mp.get_context("fork")
+    try:
+        with ctx.Pool(min(jobs, len(indices)), initializer=_series_worker_init) as pool:
+            tables = []
+            for t in pool.imap(_series_worker, indices, chunksize=1):
+                tables.append(t)
+                if progress is not None:
+                    progress()
+    finally:
+        _JOB = None
+    return tables
 
 
 def self_checks(snap, rest_speed=1e-4, rest_force=1e-3) -> dict:
