@@ -45,3 +45,27 @@ def test_nan_and_inf():
 def test_errors_are_located(data, message):
     with pytest.raises(sg.ReadError, match=message):
         parse_block(data, 3, "mem", 10, names=["a", "b", "c"])
+
+
+def test_arrow_parse_matches_python_floats_and_names_odd_tokens():
+    """The multi-threaded parse gives the same doubles as Python's float() for every layout
+    LAMMPS writes (a trailing space or none; nan, -nan, inf), and a token that is no plain
+    number (1_0, which float() would take) is a one-line ReadError, not an Arrow exception."""
+    import numpy as np
+    import pytest
+
+    from stressgrid import ReadError
+    from stressgrid.io._text import parse_block
+
+    rng = np.random.default_rng(11)
+    vals = rng.normal(size=(500, 7)) * 10.0 ** rng.integers(-300, 300, (500, 7))
+    toks = [["%.17g" % v for v in row] for row in vals]
+    toks[3][2], toks[7][0], toks[9][6] = "-nan", "inf", "nan"
+    want = np.array([[float(t) for t in row] for row in toks])
+    for end in (" \n", "\n"):
+        text = "".join(" ".join(row) + end for row in toks).encode()
+        got = parse_block(text, 7, "x.dump", 10)
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(parse_block(text[:-1], 7, "x.dump", 10), want)
+    with pytest.raises(ReadError, match=r"x.dump, line 10: a field is not a plain number"):
+        parse_block(b"1 2 3\n4 1_0 6\n", 3, "x.dump", 10)

@@ -89,28 +89,29 @@ def _field_counts(buf, ncols):
     return line, bad, bad_count, layout
 
 
-def parse_block(data: bytes, ncols: int, path, first_line: int, names=None) -> np.ndarray:
-    """Parse ``data`` (whitespace-separated numbers, one row a line) into ``(rows, ncols)``.
+def parse_block(data, ncols: int, path, first_line: int, names=None, out=None,
+                counts=None) -> np.ndarray:
+    """Parse ``data`` (bytes or a memoryview of them: whitespace-separated numbers, one row a
+    line) into ``(rows, ncols)``, written into ``out`` when it is given (its rows must match).
 
-    ``first_line`` is the 1-based file line of the block's first row, for error messages.
+    ``first_line`` is the 1-based file line of the block's first row, for error messages;
+    ``counts``: the block's :func:`_field_counts`, when the caller has them already.
     """
-    if not data.strip():
-        return np.zeros((0, ncols))
     buf = np.frombuffer(data, dtype=np.uint8)
-    nlines, bad, count, layout = _field_counts(buf, ncols)
+    if _blank(buf):
+        return np.zeros((0, ncols))
+    nlines, bad, count, layout = counts if counts is not None else _field_counts(buf, ncols)
     if bad >= 0:
         what = "an empty line" if count == 0 else f"{count} fields"
         raise ReadError(path, f"found {what}", line=first_line + bad,
                         expected=f"{ncols} fields" + (f" ({' '.join(names)})" if names else ""))
+    if layout != 2:
+        return _parse_arrow(data, ncols, layout, path, first_line, names, nlines, out)
+    data = bytes(data)
     special = b"n" in data or b"N" in data          # nan / inf need pandas' NA handling
-    opts = dict(header=None, engine="c", dtype=np.float64)
-    if layout == 2:
-        opts.update(sep=r"\s+", names=list(range(ncols)))
-    else:
-        opts.update(sep=" ", names=list(range(ncols + layout)), usecols=list(range(ncols)))
+    opts = dict(header=None, engine="c", dtype=np.float64, sep=r"\s+", names=list(range(ncols)))
     if special:
-        opts.update(na_filter=True, keep_default_na=False,
-                    na_values=["nan", "-nan", "NaN", "-NaN"])
+        opts.update(na_filter=True, keep_default_na=False, na_values=NA_TOKENS)
     else:
         opts.update(na_filter=False)
     try:
@@ -118,7 +119,44 @@ def parse_block(data: bytes, ncols: int, path, first_line: int, names=None) -> n
     except (ValueError, pd.errors.ParserError):
         _locate_bad_token(data, path, first_line, names)
         raise
+    if out is not None:
+        out[:] = arr
+        return out
     return arr
+
+
+NA_TOKENS = ["nan", "-nan", "NaN", "-NaN"]
+
+
+def _parse_arrow(data, ncols, trailing, path, first_line, names, nlines, out=None):
+    """Single-space separated rows (``trailing``: one space at each line's end, as LAMMPS
+    writes) by pyarrow's CSV reader, on every thread; NaN tokens become NaN."""
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
+    cols = [f"c{k}" for k in range(ncols + trailing)]
+    try:
+        table = pa_csv.read_csv(
+            pa.py_buffer(data),
+            read_options=pa_csv.ReadOptions(column_names=cols, block_size=1 << 22),
+            parse_options=pa_csv.ParseOptions(delimiter=" "),
+            convert_options=pa_csv.ConvertOptions(
+                column_types={c: pa.float64() for c in cols[:ncols]},
+                include_columns=cols[:ncols], null_values=NA_TOKENS, strings_can_be_null=False,
+                quoted_strings_can_be_null=False))
+    except (pa.ArrowInvalid, ValueError) as exc:
+        _locate_bad_token(bytes(data), path, first_line, names)
+        # a token Python reads as a number but a dump would not hold (1_000, infinity)
+        raise ReadError(path, f"a field is not a plain number ({str(exc).splitlines()[0]})",
+                        line=first_line, expected="numbers such as 1, -2.5, 1e-3, nan") from None
+    if table.num_rows != nlines:
+        raise ReadError(path, f"read {table.num_rows} rows where the block has {nlines} lines",
+                        line=first_line, expected="one row of numbers a line")
+    if out is None:
+        out = np.empty((nlines, ncols))
+    for k in range(ncols):
+        out[:, k] = table.column(k).to_numpy(zero_copy_only=False)
+    return out
 
 
 def _locate_bad_token(data, path, first_line, names):
@@ -140,8 +178,9 @@ PROGRESS_MB = 256               # blocks larger than this report progress on std
 
 
 def _parse_region(p, begin, end, ncols, n, step, first_line, names):
-    """Parse rows from byte ``begin`` to ``end`` in pieces that end at a newline, into one
-    preallocated (n, ncols) array, so memory stays near the array's size."""
+    """Parse rows from byte ``begin`` to ``end`` in pieces that end at a newline, straight into
+    one preallocated (n, ncols) array, so memory stays near the array's size. The pieces are
+    read into one reused buffer (the few bytes of a line cut by a piece move to its front)."""
     out = np.empty((n, ncols))
     row = 0
     line = first_line
@@ -149,39 +188,69 @@ def _parse_region(p, begin, end, ncols, n, step, first_line, names):
 
     total_mb = (end - begin) / 1e6
     bar = Progress(total_mb, "MB", f"{p.name}: parsing ", enabled=total_mb > PROGRESS_MB)
+    buf = bytearray(min(PIECE_BYTES, max(end - begin, 1)) + HEADER_BYTES)
+    view = memoryview(buf)
+    carry = 0                               # bytes of a cut line at the front of buf
     with bar, open(p, "rb") as fh:
         fh.seek(begin)
         left = end - begin
-        carry = b""
         while left > 0 or carry:
-            piece = fh.read(min(PIECE_BYTES, left)) if left > 0 else b""
-            left -= len(piece)
-            piece = carry + piece
+            want = min(len(buf) - carry, left)
+            if want <= 0 and left > 0:      # one line longer than the buffer: grow it
+                buf.extend(bytearray(len(buf)))
+                view.release()
+                view = memoryview(buf)
+                continue
+            got = fh.readinto(view[carry:carry + want]) if want > 0 else 0
+            left -= got
+            size = carry + got
             if left > 0:
-                cut = piece.rfind(b"\n") + 1
-                if cut == 0:
-                    carry = piece
+                cut = buf.rfind(b"\n", 0, size) + 1
+                if cut == 0:                # no newline yet: read more first
+                    carry = size
+                    if got == 0:
+                        left = 0
                     continue
-                piece, carry = piece[:cut], piece[cut:]
             else:
-                carry = b""
-            rows = piece.count(b"\n") + (0 if piece.endswith(b"\n") or not piece else 1)
+                cut = size
+            piece = view[:cut]
+            pbuf = np.frombuffer(piece, dtype=np.uint8)
+            counts = (0, -1, 0, 0) if _blank(pbuf) else _field_counts(pbuf, ncols)
+            del pbuf
+            rows = counts[0]
             if row + rows > n:
                 raise ReadError(p, f"frame at timestep {step} has more than {n} rows",
                                 line=first_line + n,
                                 expected="ITEM: TIMESTEP or the end of the file")
-            block = parse_block(piece, ncols, p, line, names)
+            block = parse_block(piece, ncols, p, line, names, out=out[row:row + rows],
+                                counts=counts)
             if len(block) != rows:   # blank lines inside the block
                 raise ReadError(p, "found an empty line", line=line + len(block),
                                 expected=f"{ncols} fields")
-            out[row:row + rows] = block
             row += rows
             line += rows
-            bar.update(len(piece) / 1e6)
+            bar.update(cut / 1e6)
+            del piece
+            rest = size - cut
+            buf[:rest] = buf[cut:size]
+            carry = rest
+            if left == 0 and rest == 0:
+                break
+    view.release()
     if row < n:
         raise ReadError(p, f"frame at timestep {step} is truncated: {row} of {n} rows",
                         line=first_line + row, expected=f"{n} rows of {ncols} fields")
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _blank(buf):
+    """True when the bytes are only white space (stops at the first other byte)."""
+    for k in range(buf.shape[0]):
+        c = buf[k]
+        if c != 32 and c != 10 and c != 9 and c != 13:
+            return False
+    return True
 
 
 @dataclass
