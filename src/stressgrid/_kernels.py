@@ -48,6 +48,14 @@ def force_torque(n, ci, cj, cpoint, cforce, wi, wpoint, wforce, x, period):
     F = np.zeros((n, 3))
     tau = np.zeros((n, 3))
     count = np.zeros(n, np.int64)
+    force_torque_into(F, tau, count, ci, cj, cpoint, cforce, wi, wpoint, wforce, x, period)
+    return F, tau, count
+
+
+@_jit
+def force_torque_into(F, tau, count, ci, cj, cpoint, cforce, wi, wpoint, wforce, x, period):
+    """:func:`force_torque` added into given arrays (contacts first, then walls), so chunks of
+    contacts summed one after the other give bitwise the sums of one pass."""
     d = np.empty(3)
     for k in range(ci.shape[0]):
         for side in range(2):
@@ -64,7 +72,6 @@ def force_torque(n, ci, cj, cpoint, cforce, wi, wpoint, wforce, x, period):
             d[a] = wpoint[k, a] - x[p, a]
         _wrap(d, period)
         _add_force_torque(F, tau, count, p, d, wforce[k, 0], wforce[k, 1], wforce[k, 2])
-    return F, tau, count
 
 
 @_jit

@@ -335,7 +335,11 @@ def cmd_grid(args):
     (out,) = _targets(args, ("-o", args.output, (".vti", ".csv", ".parquet", ".h5", ".hdf5")))
     shape = _shape(args.shape)
     bounds = _bounds(args.bounds)
-    snap = _load(args)
+    if args.chunk is not None:      # the contacts read and summed chunk by chunk
+        with _open_input(args) as reader:
+            snap = reader.stream(chunk_rows=args.chunk)
+    else:
+        snap = _load(args)
     field = sg.grid_stress(snap, args.formula, shape, bounds=bounds)
     if out is not None:
         suffix = out.suffix.lower()
@@ -624,6 +628,9 @@ def build_parser():
     p.add_argument("--bounds", help="x0,y0,z0,x1,y1,z1 (default: the particles' extent)")
     p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
     p.add_argument("-o", "--output", help="out.vti, out.csv, out.parquet or out.h5")
+    p.add_argument("--chunk", type=_positive_int, metavar="ROWS",
+                   help="read and sum the contacts about ROWS at a time (memory: the particles "
+                        "and one chunk; the field is the same)")
     p.set_defaults(func=cmd_grid)
 
     p = sub.add_parser("sweep", help="grid-resolution sweep at a probe point")

@@ -56,6 +56,11 @@ def _volume(volume):
 
 
 def _check_snapshot(snap, name="snap"):
+    """The Snapshot to take extents from (a FrameStream's base), after checking it."""
+    from .io.base import FrameStream
+
+    if isinstance(snap, FrameStream):
+        snap = snap.base
     if not isinstance(snap, Snapshot):
         hint = " (read a file with stressgrid.read(path) first)" \
             if isinstance(snap, (str, bytes)) or hasattr(snap, "__fspath__") else ""
@@ -67,6 +72,7 @@ def _check_snapshot(snap, name="snap"):
         where = f"{files[0]}" + (f" (timestep {snap.meta['step']})" if snap.meta.get("step")
                                  is not None else "") if files else name
         raise InputError(f"{where}: the frame holds no particles (its stress is undefined)")
+    return snap
 
 
 def _finite(sigma, what):
@@ -115,9 +121,9 @@ def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kine
     >>> sg.stress(snap, "bagi", volume=8.0)[0, 0]
     np.float64(-1.25)
     """
-    _check_snapshot(snap)
+    base = _check_snapshot(snap)
     name = one_formula(formula)
-    reg = _region(snap, region)
+    reg = _region(base, region)
     v = _volume(volume)
     ps = partial_sums(snap, reg, origin=origin, formulas=(name,), kinematics=kinematics,
                       kinetic=kinetic)
@@ -166,9 +172,9 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
     >>> bool(np.allclose(field.total(), sg.stress(snap, "bagi")))
     True
     """
-    _check_snapshot(snap)
+    base = _check_snapshot(snap)
     names = resolve_formulas(formula)
-    grid = _grid(snap, shape, bounds)
+    grid = _grid(base, shape, bounds)
     ps = partial_sums(snap, grid, origin=origin, formulas=names, kinematics=kinematics,
                       kinetic=kinetic)
     if ps.scalars[:, K.C_COUNT].sum() == 0:
@@ -214,9 +220,9 @@ def compare(snap, formulas="all", region=None, volume=None, origin=(0.0, 0.0, 0.
     >>> float(table.loc["weber", "s_xx"])
     -1.25
     """
-    _check_snapshot(snap)
+    base = _check_snapshot(snap)
     names = resolve_formulas(formulas)
-    reg = _region(snap, region)
+    reg = _region(base, region)
     v = _volume(volume)
     ps = partial_sums(snap, reg, origin=origin, formulas=names, kinematics=kinematics)
     _not_empty(ps, reg)
@@ -261,7 +267,7 @@ def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0,
 
     Returns a tidy DataFrame, one row per (shape, probe).
     """
-    _check_snapshot(snap)
+    base = _check_snapshot(snap)
     name = one_formula(formula)
     if isinstance(shapes, (str, bytes)) or isinstance(shapes, Grid):
         raise ArgumentTypeError(f"shapes: got {show(shapes)}, expected a list of grid shapes "
@@ -274,7 +280,7 @@ def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0,
     if not shapes:
         raise InputError("shapes: the list is empty, expected one or more grid shapes")
     if bounds is None:
-        lo, hi = snap.extent()
+        lo, hi = base.extent()
     else:
         lo, hi = (_vec3(b, "bounds") for b in bounds)
     whole = stress(snap, name, region=Box(lo, hi), origin=origin, kinematics=kinematics)

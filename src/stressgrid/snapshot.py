@@ -190,6 +190,21 @@ class Snapshot:
                 self.overlap, self.normal, self.wi, self.wall_label, self.wpoint, self.wforce)
         self._cache = {}
 
+    def with_contacts(self, contacts=None, keep_walls=False):
+        """The same particles (their validated arrays shared, not copied) with other contacts:
+        ``contacts`` a table as for the constructor (validated like one), the wall contacts
+        kept only with ``keep_walls``. This is how a frame streamed in chunks of contacts
+        (:meth:`stressgrid.io.Reader.stream`) is summed without holding all its contacts."""
+        new = object.__new__(Snapshot)
+        new.__dict__.update(self.__dict__)
+        new._read_contacts(_as_columns(contacts, "contacts"))
+        if not keep_walls:
+            new._read_walls({}, False)
+        new._check_contact_points()
+        _freeze(new.ci, new.cj, new.cpoint, new.cforce, new.overlap, new.normal)
+        new._cache = {}
+        return new
+
     # ------------------------------------------------------------------ construction
     def _read_particles(self, cols):
         what = "particles"

@@ -53,6 +53,40 @@ def sides(*args):
         K.accumulate_sides(*args)
 
 
+def _stream_contacts(stream, pcell, owned, x, ps, contact_terms, need_forces):
+    """The contact terms of a FrameStream, chunk after chunk into one buffer, then its walls:
+    the order of the additions in each cell is that of one pass over the whole frame, so the
+    sums are bitwise the same. With ``need_forces`` the per-particle force and torque sums are
+    gathered on the way (the same way) for derived kinematics; returns the snapshot whose
+    particle terms are to be summed (the base, with those sums when gathered)."""
+    base = stream.base
+    n = base.n_particles
+    empty_i, empty_v = np.zeros(0, np.int64), np.zeros((0, 3))
+    F = tau = count = None
+    if need_forces:
+        F, tau, count = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64)
+    for chunk in stream.chunks():
+        if contact_terms:
+            use_normal = chunk.normal is not None
+            normal = chunk.normal if use_normal else empty_v
+            sides(pcell, owned, x, chunk.ci, chunk.cj, chunk.cpoint, chunk.cforce, normal,
+                  use_normal, empty_i, empty_v, empty_v, ps.origin, base.period, ps.buffer)
+        if need_forces:
+            K.force_torque_into(F, tau, count, chunk.ci, chunk.cj, chunk.cpoint, chunk.cforce,
+                                empty_i, empty_v, empty_v, base.x, base.period)
+        del chunk
+    if contact_terms:
+        sides(pcell, owned, x, empty_i, empty_i, empty_v, empty_v, empty_v, False, base.wi,
+              base.wpoint, base.wforce, ps.origin, base.period, ps.buffer)
+    if not need_forces:
+        return base
+    K.force_torque_into(F, tau, count, empty_i, empty_i, empty_v, empty_v, base.wi,
+                        base.wpoint, base.wforce, base.x, base.period)
+    whole = base.with_contacts(None, keep_walls=True)
+    whole._cache["contact_sums"] = (F, tau, count)       # what the whole frame's would be
+    return whole
+
+
 def cell_membership(snap, target) -> np.ndarray:
     """Cell number of each particle (-1 when in no cell) for a Grid, Box or Region."""
     if not isinstance(target, (Grid, Box, Region)):
@@ -195,8 +229,12 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
     kinetic : bool
         Also sum momentum and ``m v ⊗ v`` for the kinetic term.
     """
+    from .io.base import FrameStream
     from .snapshot import Snapshot
 
+    stream = None
+    if isinstance(snap, FrameStream):
+        stream, snap = snap, snap.base
     if not isinstance(snap, Snapshot):
         raise ArgumentTypeError(f"snap: got {show(snap)}, expected a stressgrid.Snapshot")
     if not isinstance(target, (Grid, Box, Region)):
@@ -219,7 +257,10 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
         if owned.shape != (snap.n_particles,):
             raise InputError(f"owned: got shape {owned.shape}, expected ({snap.n_particles},)")
     x = _positions(snap, target)
-    if contact_terms:
+    if stream is not None:
+        need = particle_terms and bool({"acc", "rot"} & terms)
+        snap = _stream_contacts(stream, pcell, owned, x, ps, contact_terms, need)
+    elif contact_terms:
         use_normal = snap.normal is not None
         normal = snap.normal if use_normal else np.zeros((0, 3))
         sides(pcell, owned, x, snap.ci, snap.cj, snap.cpoint, snap.cforce, normal, use_normal,

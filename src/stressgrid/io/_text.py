@@ -177,28 +177,29 @@ PIECE_BYTES = 1 << 26           # data are parsed in pieces of about 64 MiB
 PROGRESS_MB = 256               # blocks larger than this report progress on stderr
 
 
-def _parse_region(p, begin, end, ncols, n, step, first_line, names):
-    """Parse rows from byte ``begin`` to ``end`` in pieces that end at a newline, straight into
-    one preallocated (n, ncols) array, so memory stays near the array's size. The pieces are
-    read into one reused buffer (the few bytes of a line cut by a piece move to its front)."""
-    out = np.empty((n, ncols))
+def _pieces(p, begin, end, ncols, n, step, first_line, names, piece_bytes=PIECE_BYTES,
+            out=None):
+    """Parse the rows from byte ``begin`` to ``end`` in pieces of about ``piece_bytes`` that end
+    at a newline; yield ``(row, block)`` for each (``block``: the piece's rows, a view of
+    ``out`` when given). The pieces are read into one reused buffer (the few bytes of a line cut
+    by a piece move to its front); a frame with more or fewer than ``n`` rows is a ReadError."""
     row = 0
     line = first_line
     from .._progress import Progress
 
     total_mb = (end - begin) / 1e6
     bar = Progress(total_mb, "MB", f"{p.name}: parsing ", enabled=total_mb > PROGRESS_MB)
-    buf = bytearray(min(PIECE_BYTES, max(end - begin, 1)) + HEADER_BYTES)
+    buf = bytearray(min(piece_bytes, max(end - begin, 1)) + min(piece_bytes, HEADER_BYTES))
     view = memoryview(buf)
     carry = 0                               # bytes of a cut line at the front of buf
     with bar, open(p, "rb") as fh:
         fh.seek(begin)
         left = end - begin
         while left > 0 or carry:
-            want = min(len(buf) - carry, left)
+            want = min(piece_bytes - carry if carry < piece_bytes else len(buf) - carry, left)
             if want <= 0 and left > 0:      # one line longer than the buffer: grow it
-                buf.extend(bytearray(len(buf)))
                 view.release()
+                buf.extend(bytearray(len(buf)))
                 view = memoryview(buf)
                 continue
             got = fh.readinto(view[carry:carry + want]) if want > 0 else 0
@@ -222,15 +223,17 @@ def _parse_region(p, begin, end, ncols, n, step, first_line, names):
                 raise ReadError(p, f"frame at timestep {step} has more than {n} rows",
                                 line=first_line + n,
                                 expected="ITEM: TIMESTEP or the end of the file")
-            block = parse_block(piece, ncols, p, line, names, out=out[row:row + rows],
-                                counts=counts)
+            block = parse_block(piece, ncols, p, line, names,
+                                out=None if out is None else out[row:row + rows], counts=counts)
+            del piece
             if len(block) != rows:   # blank lines inside the block
                 raise ReadError(p, "found an empty line", line=line + len(block),
                                 expected=f"{ncols} fields")
+            if rows:
+                yield row, block
             row += rows
             line += rows
             bar.update(cut / 1e6)
-            del piece
             rest = size - cut
             buf[:rest] = buf[cut:size]
             carry = rest
@@ -240,6 +243,14 @@ def _parse_region(p, begin, end, ncols, n, step, first_line, names):
     if row < n:
         raise ReadError(p, f"frame at timestep {step} is truncated: {row} of {n} rows",
                         line=first_line + row, expected=f"{n} rows of {ncols} fields")
+
+
+def _parse_region(p, begin, end, ncols, n, step, first_line, names):
+    """All the rows of a frame in one preallocated (n, ncols) array, parsed piece by piece into
+    it (memory stays near the array's size)."""
+    out = np.empty((n, ncols))
+    for _ in _pieces(p, begin, end, ncols, n, step, first_line, names, out=out):
+        pass
     return out
 
 
@@ -316,8 +327,10 @@ def index_frames(path):
     return np.asarray(offsets, dtype=np.int64), np.asarray(lines, dtype=np.int64)
 
 
-def read_dump_frame(path, index, k) -> DumpFrame:
-    """Read frame ``k`` of a dump, given its ``index_frames`` result."""
+def read_dump_frame(path, index, k, chunk_rows=None) -> DumpFrame:
+    """Read frame ``k`` of a dump, given its ``index_frames`` result. With ``chunk_rows``, only
+    its header: ``frame.chunks()`` then yields DumpFrames of consecutive pieces of its rows
+    (at most about ``chunk_rows`` rows each, more for rows shorter than two bytes a field)."""
     offsets, first_lines = index
     p = Path(path)
     start = int(offsets[k])
@@ -414,5 +427,18 @@ def read_dump_frame(path, index, k) -> DumpFrame:
     if n * 2 * len(names) > room + 1 and n * len(names) * 8 > PIECE_BYTES:
         bad(f"NUMBER OF {kind} says {n:,} rows of {len(names)} fields, but only {room:,} bytes "
             f"follow", count_at, expected=f"at most {room // (2 * len(names)):,} rows")
+    if chunk_rows is not None:
+        # the header now, the rows piece by piece as the caller iterates over .chunks
+        head = DumpFrame(step, time, n, kind, boundary, lo, hi, names, None, units)
+        per_row = max(room / max(n, 1), 2.0 * len(names))
+        piece = max(256, int(int(chunk_rows) * per_row))
+
+        def chunks():
+            for _, block in _pieces(p, start + data_offset, end, len(names), n, step,
+                                    first_data_line, names, piece_bytes=piece):
+                yield DumpFrame(step, time, len(block), kind, boundary, lo, hi, names, block,
+                                units)
+        head.chunks = chunks
+        return head
     data = _parse_region(p, start + data_offset, end, len(names), n, step, first_data_line, names)
     return DumpFrame(step, time, n, kind, boundary, lo, hi, names, data, units)

@@ -8,7 +8,7 @@ from pathlib import Path
 from ..errors import InputError
 from ._common import refuse_compressed
 
-__all__ = ["Reader", "Frames"]
+__all__ = ["Reader", "Frames", "FrameStream"]
 
 
 class Frames:
@@ -31,6 +31,13 @@ class Frames:
             yield self.reader[k]
 
 
+def _chunk_rows(chunk_rows):
+    if isinstance(chunk_rows, bool) or not isinstance(chunk_rows, int) or chunk_rows < 1:
+        raise InputError(f"chunk_rows: got {chunk_rows!r}, expected a positive whole number of "
+                         f"contacts")
+    return chunk_rows
+
+
 def accepted_options(cls) -> list:
     """The keyword options a reader class takes (besides path, contacts and walls)."""
     names = []
@@ -51,6 +58,30 @@ def unknown_options_message(cls, options) -> str:
     return (f"option{'s' if len(options) > 1 else ''} {', '.join(sorted(options))} "
             f"{'do' if len(options) > 1 else 'does'} not apply to format '{fmt}' (it takes: "
             f"{', '.join(known) if known else 'no options'})")
+
+
+class FrameStream:
+    """One frame whose contacts come in chunks: ``base`` (the particles and wall contacts, no
+    contacts) and ``chunks()``, a fresh iterator each call of Snapshots of the same particles
+    with the next chunk of contacts (and no walls). ``stressgrid.grid_stress``, ``stress`` and
+    ``compare`` take it in place of a Snapshot: they add the chunks' sums one after another into
+    one buffer, so the field is bitwise the one of the whole frame, and memory holds the
+    particles and one chunk.
+    """
+
+    def __init__(self, base, chunks, source=""):
+        self.base = base
+        self._chunks = chunks
+        self.source = source
+        self.chunks_read = 0
+
+    def chunks(self):
+        for chunk in self._chunks():
+            self.chunks_read += 1
+            yield chunk
+
+    def __repr__(self):
+        return f"<FrameStream {self.source}: {self.base.n_particles} particles>"
 
 
 class Reader:
@@ -133,6 +164,23 @@ class Reader:
     def __iter__(self):
         for k in range(self.n_frames):
             yield self._frame(k)
+
+    def stream(self, frame=-1, chunk_rows=1_000_000) -> FrameStream:
+        """Frame ``frame`` as a :class:`FrameStream` of chunks of at most ``chunk_rows``
+        contacts. Readers that can parse a contact file piece by piece (LAMMPS dumps) hold one
+        chunk in memory at a time; the others read the frame whole and hand out its contacts in
+        slices (the same sums, without the memory saving)."""
+        rows = _chunk_rows(chunk_rows)
+        snap = self[frame]
+        base = snap.with_contacts(None, keep_walls=True)
+        table = snap.contacts
+
+        def chunks():
+            for a in range(0, max(len(table), 1), rows):
+                part = table.iloc[a:a + rows]
+                if len(part):
+                    yield base.with_contacts(part)
+        return FrameStream(base, chunks, f"{self.path.name} frame {self._index(frame)}")
 
     def _table_files(self) -> dict:
         """Which file each table of a Snapshot comes from (names the file in errors)."""

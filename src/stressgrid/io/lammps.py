@@ -247,6 +247,18 @@ class LammpsReader(Reader):
         return len(self.atoms)
 
     def _read_frame(self, k):
+        return self._build(k)
+
+    def stream(self, frame=-1, chunk_rows=1_000_000):
+        """Frame ``frame`` with its contact dump parsed piece by piece (see
+        :class:`stressgrid.io.FrameStream`): memory holds the atoms and one chunk of contacts."""
+        from .base import _chunk_rows
+
+        if self.infer_walls is not None:
+            return super().stream(frame, chunk_rows)     # walls inferred from whole frames
+        return self._build(self._index(frame), stream_rows=_chunk_rows(chunk_rows))
+
+    def _build(self, k, stream_rows=None):
         af = self.atoms.frame(k)
         if af.kind != "ATOMS":
             raise ReadError(self.path, "is a dump local (ENTRIES), not an atoms dump",
@@ -258,7 +270,7 @@ class LammpsReader(Reader):
         radius = particles["radius"]
         period = np.where(meta["periodic"], meta["domain"][1] - meta["domain"][0], 0.0)
         contacts = None
-        if self.pairs is not None:
+        if self.pairs is not None and stream_rows is None:
             contacts = self._contacts(k, af, ids, x, radius, period, u)
         walls = None
         if self.wall_dump is not None:
@@ -269,11 +281,30 @@ class LammpsReader(Reader):
             "units": self.units if isinstance(self.units, str) else None}
         if self.wall_dump is not None:
             meta["walls"] = True
-        return self._snapshot(particles, contacts, walls, f" (timestep {af.step})",
+        snap = self._snapshot(particles, contacts, walls, f" (timestep {af.step})",
                               gravity=self.gravity, **meta)
+        if stream_rows is None:
+            return snap
+        from .base import FrameStream
 
-    def _contacts(self, k, af, ids, x, radius, period, u):
-        pf = self.pairs.frame(k)
+        def chunks():
+            if self.pairs is None:
+                return
+            head = _text.read_dump_frame(self.pairs.path, self.pairs.index, k,
+                                         chunk_rows=stream_rows)
+            first = 0
+            for pf in head.chunks():
+                cont = self._contacts(k, af, ids, x, radius, period, u, pf=pf)
+                try:
+                    yield snap.with_contacts(cont)
+                except InputError as exc:
+                    raise InputError(f"{self.pairs.path} (timestep {af.step}, the chunk from "
+                                     f"row {first + 1}): {exc}") from None
+                first += pf.n
+        return FrameStream(snap, chunks, f"{self.path.name} timestep {af.step}")
+
+    def _contacts(self, k, af, ids, x, radius, period, u, pf=None):
+        pf = self.pairs.frame(k) if pf is None else pf
         path = self.pairs.path
         if pf.step != af.step:
             raise ReadError(path, f"frame {k} is timestep {pf.step} but the atoms frame is "

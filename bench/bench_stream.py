@@ -1,0 +1,91 @@
+"""Benchmark: peak memory and time of `stressgrid grid` on LAMMPS dumps, whole and streamed
+(`--chunk`).
+
+Run by hand:  .venv/bin/python bench/bench_stream.py [--side 70] [--chunk 100000]
+Writes an atoms dump and a `compute pair/local` dump of the jittered lattice of
+bench_grid_stress.py (side**3 spheres, their 6-connected neighbours in contact) under --dir,
+then runs the command line on them with and without --chunk, each in a fresh process, and
+prints wall time and peak resident memory (ru_maxrss of the child) and whether the two CSV
+fields are byte-identical.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_grid_stress import lattice  # noqa: E402
+
+EXE = str(Path(sys.executable).with_name("stressgrid"))
+
+
+def write_dumps(d: Path, side: int):
+    atoms, pairs = d / f"lattice{side}.atoms.dump", d / f"lattice{side}.pairs.dump"
+    if atoms.exists() and pairs.exists():
+        return atoms, pairs
+    p, c, w, _ = lattice(side)
+    n = len(p["id"])
+    x = np.column_stack([p["x"], p["y"], p["z"]])
+    lo, hi = x.min(axis=0) - 1e-3, x.max(axis=0) + 1e-3
+    box = "".join(f"{a:.17g} {b:.17g}\n" for a, b in zip(lo, hi))
+    ids = np.asarray(p["id"]) + 1
+    f = np.zeros((n, 3))
+    cols = np.column_stack([ids, np.ones(n), x, np.zeros((n, 6)), f, p["radius"], p["mass"]])
+    with open(atoms, "w") as fh:
+        fh.write(f"ITEM: TIMESTEP\n1000\nITEM: NUMBER OF ATOMS\n{n}\nITEM: BOX BOUNDS ff ff ff\n"
+                 f"{box}ITEM: ATOMS id type x y z vx vy vz omegax omegay omegaz fx fy fz radius "
+                 f"mass\n")
+        np.savetxt(fh, cols, fmt=["%d", "%d"] + ["%.17g"] * 14)
+    m = len(c["i"])
+    fn = np.column_stack([c["fx"], c["fy"], c["fz"]])
+    rows = np.column_stack([np.arange(1, m + 1), np.asarray(c["i"]) + 1, np.asarray(c["j"]) + 1,
+                            fn, np.zeros((m, 3))])
+    with open(pairs, "w") as fh:
+        fh.write(f"ITEM: TIMESTEP\n1000\nITEM: NUMBER OF ENTRIES\n{m}\nITEM: BOX BOUNDS ff ff "
+                 f"ff\n{box}ITEM: ENTRIES index patom1 patom2 fx fy fz p1 p2 p3\n")
+        np.savetxt(fh, rows, fmt=["%d", "%d", "%d"] + ["%.17g"] * 6)
+    return atoms, pairs
+
+
+def run(cmd):
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    t = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True)
+    wall = time.perf_counter() - t
+    if r.returncode != 0:
+        raise SystemExit(r.stderr.decode())
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return wall, max(peak, before) / 1024
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--side", type=int, default=70)
+    ap.add_argument("--chunk", type=int, default=100_000)
+    ap.add_argument("--dir", default="/tmp/sg_bench_stream")
+    args = ap.parse_args()
+    d = Path(args.dir)
+    d.mkdir(parents=True, exist_ok=True)
+    atoms, pairs = write_dumps(d, args.side)
+    mb = (atoms.stat().st_size + pairs.stat().st_size) / 1e6
+    print(f"{args.side ** 3:,} atoms; dumps {mb:.0f} MB (contacts {pairs.stat().st_size / 1e6:.0f} "
+          f"MB)")
+    base = [EXE, "grid", str(atoms), str(pairs), "--shape", "20x20x20", "--force"]
+    # the streamed run first: RUSAGE_CHILDREN's maximum only grows
+    t_s, m_s = run(base + ["--chunk", str(args.chunk), "-o", str(d / "streamed.csv")])
+    print(f"--chunk {args.chunk}: {t_s:.2f} s, peak {m_s:.0f} MiB")
+    t_w, m_w = run(base + ["-o", str(d / "whole.csv")])
+    print(f"whole frame: {t_w:.2f} s, peak {m_w:.0f} MiB")
+    same = (d / "streamed.csv").read_bytes() == (d / "whole.csv").read_bytes()
+    print(f"fields identical: {same}")
+
+
+if __name__ == "__main__":
+    main()
