@@ -17,6 +17,7 @@ from .kinematics import kinematics
 from .measures import (asymmetry, deviatoric_stress, k0, mean_stress, principal, rai, skew,
                        symmetric)
 from .snapshot import Snapshot
+from .stream import FrameStream
 from .sums import PartialSums, partial_sums
 from .threads import get_threads, set_threads, threads
 from .walls import box_planes, infer_walls
@@ -29,5 +30,5 @@ __all__ = [
     "asymmetry", "principal", "mean_stress", "deviatoric_stress", "k0", "symmetric", "skew",
     "kinematics", "self_checks", "particle_stress", "default_region", "examples", "InputError", "ReadError",
     "StressgridError", "UnknownFormatError", "ArgumentTypeError", "infer_walls", "box_planes", "read", "open", "write", "FrameWriter", "formats", "register_reader", "__version__",
-    "threads", "set_threads", "get_threads",
+    "threads", "set_threads", "get_threads", "FrameStream",
 ]

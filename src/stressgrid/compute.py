@@ -57,7 +57,7 @@ def _volume(volume):
 
 def _check_snapshot(snap, name="snap"):
     """The Snapshot to take extents from (a FrameStream's base), after checking it."""
-    from .io.base import FrameStream
+    from .stream import FrameStream
 
     if isinstance(snap, FrameStream):
         snap = snap.base

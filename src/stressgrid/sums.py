@@ -229,7 +229,7 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
     kinetic : bool
         Also sum momentum and ``m v ⊗ v`` for the kinetic term.
     """
-    from .io.base import FrameStream
+    from .stream import FrameStream
     from .snapshot import Snapshot
 
     stream = None

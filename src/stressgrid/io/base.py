@@ -6,6 +6,7 @@ import inspect
 from pathlib import Path
 
 from ..errors import InputError
+from ..stream import FrameStream
 from ._common import refuse_compressed
 
 __all__ = ["Reader", "Frames", "FrameStream"]
@@ -58,30 +59,6 @@ def unknown_options_message(cls, options) -> str:
     return (f"option{'s' if len(options) > 1 else ''} {', '.join(sorted(options))} "
             f"{'do' if len(options) > 1 else 'does'} not apply to format '{fmt}' (it takes: "
             f"{', '.join(known) if known else 'no options'})")
-
-
-class FrameStream:
-    """One frame whose contacts come in chunks: ``base`` (the particles and wall contacts, no
-    contacts) and ``chunks()``, a fresh iterator each call of Snapshots of the same particles
-    with the next chunk of contacts (and no walls). ``stressgrid.grid_stress``, ``stress`` and
-    ``compare`` take it in place of a Snapshot: they add the chunks' sums one after another into
-    one buffer, so the field is bitwise the one of the whole frame, and memory holds the
-    particles and one chunk.
-    """
-
-    def __init__(self, base, chunks, source=""):
-        self.base = base
-        self._chunks = chunks
-        self.source = source
-        self.chunks_read = 0
-
-    def chunks(self):
-        for chunk in self._chunks():
-            self.chunks_read += 1
-            yield chunk
-
-    def __repr__(self):
-        return f"<FrameStream {self.source}: {self.base.n_particles} particles>"
 
 
 class Reader:
