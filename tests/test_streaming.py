@@ -40,6 +40,23 @@ def test_lammps_stream_is_bitwise_the_whole_frame(whole, rows):
         assert per_pass == 1
 
 
+LIG = Path(__file__).resolve().parent / "data" / "liggghts"
+LIG_KW = dict(format="liggghts", contacts=LIG / "bed.pairs.dump", walls=LIG / "bed.walls.dump",
+              input=LIG / "in.bed")
+
+
+@pytest.mark.parametrize("rows", [1, 30, 10 ** 6])
+def test_liggghts_stream_is_bitwise_the_whole_frame(rows):
+    whole = sg.read(LIG / "bed.atoms.dump", **LIG_KW)
+    with sg.open(LIG / "bed.atoms.dump", **LIG_KW) as reader:
+        stream = reader.stream(chunk_rows=rows)
+        fields = sg.grid_stress(stream, "all", (2, 2, 3))
+    ref = sg.grid_stress(whole, "all", (2, 2, 3))
+    for name in sg.FORMULAS:
+        assert np.array_equal(fields[name].sigma, ref[name].sigma)
+    assert (stream.chunks_read == 1) == (rows >= whole.n_contacts)
+
+
 def test_stream_holds_one_chunk_of_contacts(whole):
     with sg.open(A, contacts=P, walls=W) as reader:
         stream = reader.stream(chunk_rows=100)

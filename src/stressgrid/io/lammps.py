@@ -194,6 +194,28 @@ def open_dumps(reader, contact_label, wall_label):
                             expected=f"one {what} frame per atoms frame")
 
 
+def contact_stream(reader, k, snap, rows, contacts_of):
+    """Frame k as a FrameStream whose contacts are parsed from ``reader.pairs`` piece by piece:
+    ``contacts_of(piece, first_row)`` turns each piece (a DumpFrame) into a contact table,
+    which is validated against ``snap``'s particles."""
+    from ..stream import FrameStream
+
+    def chunks():
+        if reader.pairs is None:
+            return
+        head = _text.read_dump_frame(reader.pairs.path, reader.pairs.index, k, chunk_rows=rows)
+        first = 0
+        for pf in head.chunks():
+            table = contacts_of(pf, first)
+            try:
+                yield snap.with_contacts(table)
+            except InputError as exc:
+                raise InputError(f"{reader.pairs.path} (timestep {pf.step}, the chunk from row "
+                                 f"{first + 1}): {exc}") from None
+            first += pf.n
+    return FrameStream(snap, chunks, f"{reader.path.name} frame {k}")
+
+
 def sphere_contact_points(x, radius, ri, rj, branch_ij, dist=None):
     """Contact points ``x_i + (r_i - overlap/2) n`` of sphere pairs, with ``branch_ij`` the
     vector from i to j (minimum image), the unit normal and the overlap."""
@@ -285,23 +307,8 @@ class LammpsReader(Reader):
                               gravity=self.gravity, **meta)
         if stream_rows is None:
             return snap
-        from .base import FrameStream
-
-        def chunks():
-            if self.pairs is None:
-                return
-            head = _text.read_dump_frame(self.pairs.path, self.pairs.index, k,
-                                         chunk_rows=stream_rows)
-            first = 0
-            for pf in head.chunks():
-                cont = self._contacts(k, af, ids, x, radius, period, u, pf=pf)
-                try:
-                    yield snap.with_contacts(cont)
-                except InputError as exc:
-                    raise InputError(f"{self.pairs.path} (timestep {af.step}, the chunk from "
-                                     f"row {first + 1}): {exc}") from None
-                first += pf.n
-        return FrameStream(snap, chunks, f"{self.path.name} timestep {af.step}")
+        return contact_stream(self, k, snap, stream_rows, lambda pf, row0: self._contacts(
+            k, af, ids, x, radius, period, u, pf=pf))
 
     def _contacts(self, k, af, ids, x, radius, period, u, pf=None):
         pf = self.pairs.frame(k) if pf is None else pf

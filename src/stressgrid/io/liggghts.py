@@ -61,7 +61,7 @@ from ..errors import InputError, ReadError
 from ._registry import register_reader
 from .base import Reader
 from ._common import int_column, unique_ids
-from .lammps import (_dims, atoms_table, match_rows, open_dumps, parse_computes,
+from .lammps import (contact_stream, _dims, atoms_table, match_rows, open_dumps, parse_computes,
                      sphere_contact_points)
 
 __all__ = ["LiggghtsReader", "BLOCKS", "column_names"]
@@ -312,8 +312,8 @@ class LiggghtsReader(Reader):
                    for j, n in enumerate(out)]
         return out
 
-    def _local_frame(self, dump, k, af, kind):
-        frame = dump.frame(k)
+    def _local_frame(self, dump, k, af, kind, frame=None):
+        frame = dump.frame(k) if frame is None else frame
         path = dump.path
         if frame.kind != "ENTRIES":
             raise ReadError(path, "is a dump custom (ATOMS), not a dump local",
@@ -360,6 +360,18 @@ class LiggghtsReader(Reader):
 
     # ------------------------------------------------------------------ frames
     def _read_frame(self, k):
+        return self._build(k)
+
+    def stream(self, frame=-1, chunk_rows=1_000_000):
+        """Frame ``frame`` with its pair dump parsed piece by piece (see
+        :class:`stressgrid.FrameStream`): memory holds the atoms and one chunk of contacts."""
+        from .base import _chunk_rows
+
+        if self.infer_walls is not None:
+            return super().stream(frame, chunk_rows)
+        return self._build(self._index(frame), stream_rows=_chunk_rows(chunk_rows))
+
+    def _build(self, k, stream_rows=None):
         af = self.atoms.frame(k)
         if af.kind != "ATOMS":
             raise ReadError(self.path, "is a dump local (ENTRIES), not an atoms dump",
@@ -374,7 +386,7 @@ class LiggghtsReader(Reader):
             self.path, self.contacts_path, self.walls_path) if f is not None], "frame": k,
             "units": self.units if isinstance(self.units, str) else None}
         contacts = walls = None
-        if self.pairs is not None:
+        if self.pairs is not None and stream_rows is None:
             contacts, source["contact_points"] = self._contacts(k, af, ids, x, radius, period)
         if self.wall_dump is not None:
             walls = self._walls(k, af, ids, x, radius, period)
@@ -387,14 +399,18 @@ class LiggghtsReader(Reader):
         meta["source"] = source
         if self.wall_dump is not None or self.script_has_walls:
             meta["walls"] = True
-        return self._snapshot(particles, contacts, walls, f" (timestep {af.step})",
+        snap = self._snapshot(particles, contacts, walls, f" (timestep {af.step})",
                               gravity=self.gravity, **meta)
+        if stream_rows is None:
+            return snap
+        return contact_stream(self, k, snap, stream_rows, lambda pf, row0: self._contacts(
+            k, af, ids, x, radius, period, pf=pf, row0=row0)[0])
 
-    def _contacts(self, k, af, ids, x, radius, period):
+    def _contacts(self, k, af, ids, x, radius, period, pf=None, row0=0):
         u = _dims(self.units)
-        frame, names, col = self._local_frame(self.pairs, k, af, "contacts")
+        frame, names, col = self._local_frame(self.pairs, k, af, "contacts", pf)
         path = self.pairs.path
-        first = _first_data_line(self.pairs, k)
+        first = _first_data_line(self.pairs, k) + row0
         if "id1" not in col or "id2" not in col:
             raise ReadError(path, "no particle id columns (keyword 'id')",
                             expected="compute pair/gran/local ... id ... (id1 id2 periodic)")
