@@ -4,8 +4,9 @@ on N MPI ranks.
 Run by hand:  .venv/bin/python bench/bench_series.py [--frames 200] [--particles 20000]
 Writes a stressgrid HDF5 run of FRAMES random assemblies (cached under --dir), then times the
 command line end to end (start-up included, the CSV written) with --threads 1 (one process, one
-thread), with the default threads, with --jobs 2 and under `mpiexec -n 2`, checks the four CSV
-files are byte-identical and prints the speed-ups.
+thread), with the default threads, with --jobs 2, under `mpiexec -n 2` and, to show the cost of
+oversubscription, `mpiexec -n 4` on the 2 cores; checks the five CSV files are byte-identical
+and prints the speed-ups.
 """
 
 from __future__ import annotations
@@ -58,6 +59,8 @@ def main():
         "--jobs 2": [EXE, *base, "--jobs", "2", "-o", str(d / "c.csv")],
         "mpiexec -n 2": [MPIEXEC, "-n", "2", EXE, "--threads", "1", *base, "-o",
                          str(d / "e.csv")],
+        "mpiexec -n 4 (2 cores)": [MPIEXEC, "-n", "4", EXE, "--threads", "1", *base, "-o",
+                                   str(d / "f.csv")],
     }
     print(f"{args.frames} frames of {args.particles:,} particles, grid {args.shape}")
     times = {}
@@ -67,7 +70,7 @@ def main():
     one = times["1 process, 1 thread"]
     for name, t in times.items():
         print(f"speed-up {name:22} {one / t:5.2f}")
-    csvs = [(d / f"{c}.csv").read_bytes() for c in "abce"]
+    csvs = [(d / f"{c}.csv").read_bytes() for c in "abcef"]
     print("CSV files identical:", all(c == csvs[0] for c in csvs))
 
 
