@@ -13,6 +13,7 @@ from .geometry import Box, Grid, Region, _vec3, show
 from .kinematics import contact_sums
 from .measures import asymmetry, rai
 from .snapshot import Snapshot
+from .stream import FrameStream
 from .sums import partial_sums, sides
 
 __all__ = ["stress", "grid_stress", "compare", "sweep", "default_region", "self_checks",
@@ -57,8 +58,6 @@ def _volume(volume):
 
 def _check_snapshot(snap, name="snap"):
     """The Snapshot to take extents from (a FrameStream's base), after checking it."""
-    from .stream import FrameStream
-
     if isinstance(snap, FrameStream):
         snap = snap.base
     if not isinstance(snap, Snapshot):
@@ -83,10 +82,13 @@ def _finite(sigma, what):
     return sigma
 
 
+def _span(lo, hi):
+    return f"[{', '.join(f'{v:g}' for v in lo)}] .. [{', '.join(f'{v:g}' for v in hi)}]"
+
+
 def _not_empty(ps, reg):
     if ps.scalars[:, K.C_COUNT].sum() == 0:
-        where = (f"[{', '.join(f'{v:g}' for v in reg.lo)}] .. "
-                 f"[{', '.join(f'{v:g}' for v in reg.hi)}]") if isinstance(reg, Box) else \
+        where = _span(reg.lo, reg.hi) if isinstance(reg, Box) else \
             f"'{getattr(reg, 'name', 'region')}'"
         raise InputError(f"region {where} holds no particles (its stress is undefined)")
 
@@ -178,8 +180,7 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
     ps = partial_sums(snap, grid, origin=origin, formulas=names, kinematics=kinematics,
                       kinetic=kinetic)
     if ps.scalars[:, K.C_COUNT].sum() == 0:
-        raise InputError(f"grid bounds [{', '.join(f'{v:g}' for v in grid.lo)}] .. "
-                         f"[{', '.join(f'{v:g}' for v in grid.hi)}]: no particle is inside")
+        raise InputError(f"grid bounds {_span(grid.lo, grid.hi)}: no particle is inside")
     fields = {n: StressField(ps, n, kinetic=kinetic) for n in names}
     for n, f in fields.items():
         _finite(f.sigma, n)

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import InputError
+from .geometry import show
 
 __all__ = ["Snapshot", "PARTICLE_COLUMNS", "CONTACT_COLUMNS", "WALL_COLUMNS", "check_range",
            "VALUE_LIMIT"]
@@ -105,17 +106,19 @@ def _int_col(cols: dict, name: str, what: str) -> np.ndarray:
         as_f = raw.astype(np.float64)
     except (TypeError, ValueError):
         raise InputError(f"{what}: column '{name}' must hold integer particle ids") from None
-    bad = ~(np.abs(as_f) < 2.0 ** 63) | (as_f != np.round(as_f))
-    if bad.any():
-        row = int(np.flatnonzero(bad)[0])
+    row = first_non_integer(as_f)
+    if row >= 0:
         raise InputError(
-            f"{what}: column '{name}' row {row} is {_plain(raw[row])}, expected an integer "
+            f"{what}: column '{name}' row {row} is {show(raw[row])}, expected an integer "
             f"particle id (below 2^63)")
     return as_f.astype(np.int64)
 
 
-def _plain(v):
-    return repr(v.item()) if isinstance(v, np.generic) else repr(v)
+def first_non_integer(values) -> int:
+    """The first row of float ``values`` that is not an integer fitting int64 (NaN, inf,
+    fractional, beyond 2^63), or -1."""
+    bad = ~(np.abs(values) < 2.0 ** 63) | (values != np.round(values))
+    return int(np.flatnonzero(bad)[0]) if bad.any() else -1
 
 
 def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:

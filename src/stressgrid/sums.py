@@ -28,6 +28,7 @@ from .errors import ArgumentTypeError, InputError
 from .formulas import NEEDS, code, resolve_formulas
 from .geometry import Box, Grid, Region, _vec3, show, wrap_into
 from .kinematics import kinematics as _kinematics
+from .stream import FrameStream
 
 __all__ = ["PartialSums", "partial_sums", "cell_membership"]
 
@@ -229,7 +230,6 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
     kinetic : bool
         Also sum momentum and ``m v ⊗ v`` for the kinetic term.
     """
-    from .stream import FrameStream
     from .snapshot import Snapshot
 
     stream = None

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ReadError
+from ..snapshot import first_non_integer
 
 
 def int_column(values, path, name, first_line=None, column=None, what="an integer"):
@@ -13,9 +14,8 @@ def int_column(values, path, name, first_line=None, column=None, what="an intege
     values = np.asarray(values)
     if values.dtype.kind in "iu":
         return values.astype(np.int64)
-    bad = np.flatnonzero(~(np.abs(values) < 2.0 ** 63) | (values != np.round(values)))
-    if bad.size:
-        r = int(bad[0])
+    r = first_non_integer(values)
+    if r >= 0:
         raise ReadError(path, f"{name} {float(values[r]):g} is not an integer",
                         line=None if first_line is None else first_line + r,
                         column=column, expected=f"{what} {name}")

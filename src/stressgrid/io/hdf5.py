@@ -18,7 +18,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..errors import InputError, ReadError
+from ..errors import ArgumentTypeError, InputError, ReadError
+from ..geometry import show
 from ..output.files import check_target, publish, temporary_name
 from ..snapshot import Snapshot
 from ._registry import register_reader
@@ -74,9 +75,6 @@ class FrameWriter:
 
     def append(self, snap):
         if not isinstance(snap, Snapshot):
-            from ..errors import ArgumentTypeError
-            from ..geometry import show
-
             raise ArgumentTypeError(f"snapshots: got {show(snap)}, expected a stressgrid "
                                     f"Snapshot (or a list of them)")
         g = self.frames.create_group(f"{self.n:08d}")
@@ -127,9 +125,6 @@ def write(path, snapshots, overwrite=False):
     if isinstance(snapshots, Snapshot):
         snapshots = [snapshots]
     elif isinstance(snapshots, (str, bytes)) or not hasattr(snapshots, "__iter__"):
-        from ..errors import ArgumentTypeError
-        from ..geometry import show
-
         raise ArgumentTypeError(f"snapshots: got {show(snapshots)}, expected a Snapshot or a "
                                 f"list of them")
     with FrameWriter(path, overwrite=overwrite) as out:

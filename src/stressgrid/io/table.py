@@ -30,9 +30,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..output.files import atomic_output, check_targets
 from ..errors import InputError, ReadError
-from ..snapshot import Snapshot
+from ..output.files import atomic_output, check_targets
+from ..snapshot import CONTACT_COLUMNS, PARTICLE_COLUMNS, WALL_COLUMNS, Snapshot
 from ._registry import register_reader
 from .base import Reader
 
@@ -42,11 +42,9 @@ REQUIRED = {"particle": ("id", "x", "y", "z"),
             "wall contact": ("i", "cx", "cy", "cz", "fx", "fy", "fz")}
 
 
-def _canonical():
-    from ..snapshot import CONTACT_COLUMNS, PARTICLE_COLUMNS, WALL_COLUMNS
-
-    return {"particle": PARTICLE_COLUMNS, "contact": CONTACT_COLUMNS,
-            "wall contact": WALL_COLUMNS}
+#: the canonical columns of each table, by the table's name in messages
+CANONICAL = {"particle": PARTICLE_COLUMNS, "contact": CONTACT_COLUMNS,
+             "wall contact": WALL_COLUMNS}
 
 
 def sniff(head: bytes, path) -> bool:
@@ -67,10 +65,7 @@ def load_mapping(path) -> dict:
         raise InputError(f"{p}: no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ReadError(p, f"not valid TOML ({exc})") from None
-    from ..snapshot import CONTACT_COLUMNS, PARTICLE_COLUMNS, WALL_COLUMNS
-
-    canonical = {"particles": PARTICLE_COLUMNS, "contacts": CONTACT_COLUMNS,
-                 "wall_contacts": WALL_COLUMNS}
+    canonical = {SECTIONS[what]: cols for what, cols in CANONICAL.items()}
     for section, entries in data.items():
         if section not in SECTIONS.values():
             raise ReadError(p, f"unknown section [{section}]",
@@ -168,7 +163,7 @@ def _load(path: Path, what: str, mapping=None, key=None) -> pd.DataFrame:
                             line=row + 2 if text else None, column=column,
                             expected=f"a number in column '{src}'")
         missing = values.isna().to_numpy()
-        if missing.any() and col in _canonical()[what]:
+        if missing.any() and col in CANONICAL[what]:
             row = int(np.flatnonzero(missing)[0])
             src = next((s if isinstance(s, str) else s.get("column")
                         for c, s in section.items() if c == col), col)
