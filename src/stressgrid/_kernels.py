@@ -389,3 +389,122 @@ def farthest_contact_point(rows, points, x, rb, period, limit):
         if r > limit:
             return k, r
     return -1, 0.0
+
+
+# --- spatial order: a one-off reordering that makes shuffled frames as fast as ordered ones ---
+
+MORTON_BITS = 10        # per axis: a 1024³ lattice of keys, ample for locality
+
+
+@_jit
+def morton_order(x):
+    """Particle rows sorted by the Morton (Z-order) key of their position on a 1024³ lattice
+    over the particles' extent; ties keep their row order. Returns ``(order, rank)``: the rows
+    in key order, and each row's place in that order."""
+    n = x.shape[0]
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for p in range(n):
+        for a in range(3):
+            v = x[p, a]
+            if v < lo[a]:
+                lo[a] = v
+            if v > hi[a]:
+                hi[a] = v
+    top = (1 << MORTON_BITS) - 1
+    scale = np.zeros(3)
+    for a in range(3):
+        if hi[a] > lo[a]:
+            scale[a] = top / (hi[a] - lo[a])
+    key = np.empty(n, np.int64)
+    for p in range(n):
+        k = 0
+        for a in range(3):
+            q = int((x[p, a] - lo[a]) * scale[a])
+            q = min(max(q, 0), top)
+            for b in range(MORTON_BITS):
+                k |= ((q >> b) & 1) << (3 * b + a)
+        key[p] = k
+    order = np.arange(n)
+    tmp = np.empty(n, np.int64)
+    count = np.empty(1025, np.int64)
+    for shift in range(0, 3 * MORTON_BITS, 10):        # LSD radix sort, stable
+        count[:] = 0
+        for k in range(n):
+            count[((key[order[k]] >> shift) & 1023) + 1] += 1
+        for b in range(1024):
+            count[b + 1] += count[b]
+        for k in range(n):
+            b = (key[order[k]] >> shift) & 1023
+            tmp[count[b]] = order[k]
+            count[b] += 1
+        order, tmp = tmp, order
+    rank = np.empty(n, np.int64)
+    for k in range(n):
+        rank[order[k]] = k
+    return order, rank
+
+
+@_jit
+def scattered(rank, ci, samples, far):
+    """Fraction of ``samples`` evenly spread pairs of consecutive contacts whose first particles
+    are more than ``far`` apart in row or in Morton rank: how randomly the contacts visit the
+    particles and the cells."""
+    m = ci.shape[0]
+    if m < 2:
+        return 0.0
+    s = min(samples, m - 1)
+    hits = 0
+    for t in range(s):
+        k = (t * (m - 1)) // s
+        a = ci[k]
+        b = ci[k + 1]
+        if abs(a - b) > far or abs(rank[a] - rank[b]) > far:
+            hits += 1
+    return hits / s
+
+
+@_jit
+def spatial_contacts(rank, ci, cj, cpoint, cforce, normal, use_normal):
+    """The contacts in the Morton order of their lower particle (a stable counting sort), with
+    their particle rows renumbered to Morton ranks: ``(ci, cj, cpoint, cforce, normal)``."""
+    m = ci.shape[0]
+    n = rank.shape[0]
+    count = np.zeros(n + 1, np.int64)
+    key = np.empty(m, np.int64)
+    for k in range(m):
+        a = rank[ci[k]]
+        b = rank[cj[k]]
+        key[k] = a if a < b else b
+        count[key[k] + 1] += 1
+    for b in range(n):
+        count[b + 1] += count[b]
+    order = np.empty(m, np.int64)
+    for k in range(m):
+        order[count[key[k]]] = k
+        count[key[k]] += 1
+    oi = np.empty(m, np.int64)
+    oj = np.empty(m, np.int64)
+    op = np.empty((m, 3))
+    of = np.empty((m, 3))
+    on = np.empty((m if use_normal else 0, 3))
+    for t in range(m):
+        k = order[t]
+        oi[t] = rank[ci[k]]
+        oj[t] = rank[cj[k]]
+        for a in range(3):
+            op[t, a] = cpoint[k, a]
+            of[t, a] = cforce[k, a]
+            if use_normal:
+                on[t, a] = normal[k, a]
+    return oi, oj, op, of, on
+
+
+@_jit
+def take_rows(a, order):
+    """``a[order]`` for a 2-D array (numba's gather is several times numpy's for rows)."""
+    out = np.empty((order.shape[0], a.shape[1]), a.dtype)
+    for t in range(order.shape[0]):
+        for c in range(a.shape[1]):
+            out[t, c] = a[order[t], c]
+    return out

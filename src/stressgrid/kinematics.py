@@ -6,20 +6,47 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels
+from .blocks import Tree, snapshot_blocks
 from .errors import InputError
 
 __all__ = ["contact_sums", "kinematics", "KINEMATICS_MODES"]
 
 KINEMATICS_MODES = ("auto", "data", "derived")
+_EMPTY_I = np.zeros(0, np.int64)
+_EMPTY_V = np.zeros((0, 3))
+
+
+def force_leaf(n, block, x, period):
+    """One block's per-particle force, torque and contact-count sums, from zero."""
+    F, tau, count = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64)
+    _kernels.force_torque_into(F, tau, count, block.ci, block.cj, block.cpoint, block.cforce,
+                               _EMPTY_I, _EMPTY_V, _EMPTY_V, x, period)
+    return [F, tau, count]
+
+
+def finish_force_sums(total, snap):
+    """The contacts' per-particle sums (the total of the block tree, or None) with the wall
+    contacts added: ``(F, tau, count)``."""
+    n = snap.n_particles
+    if total is None:
+        total = [np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64)]
+    F, tau, count = total
+    _kernels.force_torque_into(F, tau, count, _EMPTY_I, _EMPTY_I, _EMPTY_V, _EMPTY_V, snap.wi,
+                               snap.wpoint, snap.wforce, snap.x, snap.period)
+    return F, tau, count
 
 
 def contact_sums(snap):
-    """Per particle: total contact force (n, 3), torque about the centroid (n, 3), contact count."""
+    """Per particle: total contact force (n, 3), torque about the centroid (n, 3), contact count.
+
+    Summed block by block in the fixed order of :mod:`stressgrid.blocks` (one block for frames
+    of up to ``BLOCK_ROWS`` contacts), then the wall contacts."""
     key = "contact_sums"
     if key not in snap._cache:
-        snap._cache[key] = _kernels.force_torque(
-            snap.n_particles, snap.ci, snap.cj, snap.cpoint, snap.cforce,
-            snap.wi, snap.wpoint, snap.wforce, snap.x, snap.period)
+        tree = Tree()
+        for block in snapshot_blocks(snap):
+            tree.add(block.index, force_leaf(snap.n_particles, block, snap.x, snap.period))
+        snap._cache[key] = finish_force_sums(tree.total(), snap)
     return snap._cache[key]
 
 

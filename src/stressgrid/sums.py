@@ -24,9 +24,12 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels as K
+from . import blocks as blocks_module
+from .blocks import Block, Tree, reduce_tree, share, snapshot_blocks, n_blocks
 from .errors import ArgumentTypeError, InputError
 from .formulas import NEEDS, code, resolve_formulas
 from .geometry import Box, Grid, Region, _vec3, show, wrap_into
+from .kinematics import finish_force_sums, force_leaf
 from .kinematics import kinematics as _kinematics
 from .stream import FrameStream
 
@@ -54,38 +57,109 @@ def sides(*args):
         K.accumulate_sides(*args)
 
 
-def _stream_contacts(stream, pcell, owned, x, ps, contact_terms, need_forces):
-    """The contact terms of a FrameStream, chunk after chunk into one buffer, then its walls:
-    the order of the additions in each cell is that of one pass over the whole frame, so the
-    sums are bitwise the same. With ``need_forces`` the per-particle force and torque sums are
-    gathered on the way (the same way) for derived kinematics; returns the snapshot whose
-    particle terms are to be summed (the base, with those sums when gathered)."""
-    base = stream.base
-    n = base.n_particles
-    empty_i, empty_v = np.zeros(0, np.int64), np.zeros((0, 3))
-    F = tau = count = None
+SORT_MIN_ROWS = 1 << 16     # smaller blocks fit in the caches whatever their order
+_FAR = 1024                 # rows or Morton ranks apart: a jump to another part of memory
+_EMPTY_I = np.zeros(0, np.int64)
+_EMPTY_V = np.zeros((0, 3))
+
+
+def _morton(snap):
+    """``(order, rank)`` of the particles along the Morton curve (kept with the snapshot)."""
+    if "morton" not in snap._cache:
+        snap._cache["morton"] = K.morton_order(snap.x)
+    return snap._cache["morton"]
+
+
+def _prepared(block, snap):
+    """``(reordered, block, original)``: a block whose contacts jump about memory (shuffled rows or ids,
+    as in YADE and MercuryDPM interaction lists, LAMMPS after atom sorting, concatenated
+    per-processor files) is put in the Morton order of its particles, with its particle rows
+    renumbered to Morton ranks; then every contact side's reads and writes fall near the one
+    before, and the block sums as fast as a lattice-ordered one. The choice and the order
+    depend only on the block and the particles, so every path makes the same."""
+    _, rank = _morton(snap)
+    if len(block) < SORT_MIN_ROWS or K.scattered(rank, block.ci, 4096, _FAR) <= 0.5:
+        return False, block, block
+    use_normal = block.normal is not None
+    ci, cj, cp, cf, nn = K.spatial_contacts(rank, block.ci, block.cj, block.cpoint,
+                                            block.cforce,
+                                            block.normal if use_normal else _EMPTY_V,
+                                            use_normal)
+    return True, Block(block.index, ci, cj, cp, cf, nn if use_normal else None), block
+
+
+def _whole_blocks(snap):
+    """A whole Snapshot's prepared blocks, made once and kept with it (every formula, grid and
+    sweep shape reuses them)."""
+    key = ("blocks", blocks_module.BLOCK_ROWS)
+    if key not in snap._cache:
+        snap._cache[key] = [_prepared(b, snap) for b in snapshot_blocks(snap)]
+    return snap._cache[key]
+
+
+class _Space:
+    """The particle arrays the side kernel reads, in row order and (made on first use) in
+    Morton order for reordered blocks."""
+
+    def __init__(self, snap, pcell, owned, x):
+        self.snap, self.plain, self._morton = snap, (pcell, owned, x), None
+
+    def arrays(self, reordered):
+        if not reordered:
+            return self.plain
+        if self._morton is None:
+            order, _ = _morton(self.snap)
+            pcell, owned, x = self.plain
+            self._morton = (pcell[order], owned[order], K.take_rows(x, order))
+        return self._morton
+
+
+def _contact_pass(prepared, snap, space, ps, need_sides, need_forces, comm=None):
+    """Sum the contact sides of the (reordered?, block) pairs into ``ps.buffer`` and, with
+    ``need_forces``, the per-particle force sums, each block from zero and the blocks in the
+    fixed tree of :mod:`stressgrid.blocks` (merged over ``comm``'s ranks when given); then the
+    wall contacts. Returns the force sums, or None."""
+    sides_tree, force_tree = Tree(), Tree()
+    error = None
+    try:
+        for reordered, block, original in prepared:
+            if need_sides:
+                out = np.zeros_like(ps.buffer)
+                pcell, owned, x = space.arrays(reordered)
+                use_normal = block.normal is not None
+                sides(pcell, owned, x, block.ci, block.cj, block.cpoint, block.cforce,
+                      block.normal if use_normal else _EMPTY_V, use_normal, _EMPTY_I,
+                      _EMPTY_V, _EMPTY_V, ps.origin, snap.period, out)
+                sides_tree.add(block.index, [out])
+            if need_forces:
+                force_tree.add(block.index, force_leaf(snap.n_particles, original, snap.x,
+                                                       snap.period))
+    except InputError as exc:
+        if comm is None:
+            raise
+        error = str(exc)
+    except Exception as exc:            # a bug on one rank: still end every rank together
+        if comm is None:
+            raise
+        error = f"rank {comm.Get_rank()}: {type(exc).__name__}: {exc}"
+    if comm is not None:
+        # every rank learns of a failure before the reduction (none is left waiting in it)
+        errors = [e for e in comm.allgather(error) if e is not None]
+        if errors:
+            raise InputError(errors[0])
+        sides_total = reduce_tree(sides_tree, comm) if need_sides else None
+        force_total = reduce_tree(force_tree, comm) if need_forces else None
+    else:
+        sides_total, force_total = sides_tree.total(), force_tree.total()
+    if sides_total is not None:
+        ps.buffer = sides_total[0]
+    if need_sides:
+        pcell, owned, x = space.plain
+        sides(pcell, owned, x, _EMPTY_I, _EMPTY_I, _EMPTY_V, _EMPTY_V, _EMPTY_V, False,
+              snap.wi, snap.wpoint, snap.wforce, ps.origin, snap.period, ps.buffer)
     if need_forces:
-        F, tau, count = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64)
-    for chunk in stream.chunks():
-        if contact_terms:
-            use_normal = chunk.normal is not None
-            normal = chunk.normal if use_normal else empty_v
-            sides(pcell, owned, x, chunk.ci, chunk.cj, chunk.cpoint, chunk.cforce, normal,
-                  use_normal, empty_i, empty_v, empty_v, ps.origin, base.period, ps.buffer)
-        if need_forces:
-            K.force_torque_into(F, tau, count, chunk.ci, chunk.cj, chunk.cpoint, chunk.cforce,
-                                empty_i, empty_v, empty_v, base.x, base.period)
-        del chunk
-    if contact_terms:
-        sides(pcell, owned, x, empty_i, empty_i, empty_v, empty_v, empty_v, False, base.wi,
-              base.wpoint, base.wforce, ps.origin, base.period, ps.buffer)
-    if not need_forces:
-        return base
-    K.force_torque_into(F, tau, count, empty_i, empty_i, empty_v, empty_v, base.wi,
-                        base.wpoint, base.wforce, base.x, base.period)
-    whole = base.with_contacts(None, keep_walls=True)
-    whole._cache["contact_sums"] = (F, tau, count)       # what the whole frame's would be
-    return whole
+        return finish_force_sums(force_total, snap)
+    return None
 
 
 def cell_membership(snap, target) -> np.ndarray:
@@ -208,7 +282,7 @@ class PartialSums:
 
 def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematics="auto",
                  owned=None, particle_terms=True, contact_terms=True,
-                 kinetic=False) -> PartialSums:
+                 kinetic=False, comm=None) -> PartialSums:
     """Sum one snapshot's contributions into the cells of ``target`` (a Grid, Box or Region).
 
     Parameters
@@ -229,6 +303,12 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
         particles once).
     kinetic : bool
         Also sum momentum and ``m v ⊗ v`` for the kinetic term.
+    comm : mpi4py communicator, optional
+        Split one frame's contacts over the ranks: each rank sums its share of the contact
+        blocks (a FrameStream of a LAMMPS or LIGGGHTS dump reads only its share of the file's
+        bytes), the block sums are merged in the fixed order of :mod:`stressgrid.blocks`, and
+        every rank gets the whole frame's sums, bitwise the same whatever the number of ranks.
+        Every rank must call it with the same arguments.
     """
     from .snapshot import Snapshot
 
@@ -257,14 +337,25 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
         if owned.shape != (snap.n_particles,):
             raise InputError(f"owned: got shape {owned.shape}, expected ({snap.n_particles},)")
     x = _positions(snap, target)
-    if stream is not None:
+    space = _Space(snap, pcell, owned, x)
+    split = comm is not None and comm.Get_size() > 1
+    if stream is not None or split:
+        # blocks read (or taken) one after another, or this rank's share of them; the force
+        # sums of derived kinematics are made on the way, in the same order as contact_sums
+        if stream is not None:
+            source = stream.blocks(comm if split else None)
+        else:
+            source = snapshot_blocks(snap, share(n_blocks(snap.n_contacts), comm.Get_rank(),
+                                                 comm.Get_size()))
         need = particle_terms and bool({"acc", "rot"} & terms)
-        snap = _stream_contacts(stream, pcell, owned, x, ps, contact_terms, need)
+        forces = _contact_pass((_prepared(b, snap) for b in source), snap, space, ps,
+                               contact_terms, need, comm if split else None)
+        if forces is not None:
+            if stream is not None:
+                snap = snap.with_contacts(None, keep_walls=True)
+            snap._cache.setdefault("contact_sums", forces)   # what the whole frame's would be
     elif contact_terms:
-        use_normal = snap.normal is not None
-        normal = snap.normal if use_normal else np.zeros((0, 3))
-        sides(pcell, owned, x, snap.ci, snap.cj, snap.cpoint, snap.cforce, normal, use_normal,
-              snap.wi, snap.wpoint, snap.wforce, ps.origin, snap.period, ps.buffer)
+        _contact_pass(_whole_blocks(snap), snap, space, ps, True, False)
     if particle_terms:
         need_acc = "acc" in terms
         need_rot = "rot" in terms

@@ -438,7 +438,61 @@ def read_dump_frame(path, index, k, chunk_rows=None) -> DumpFrame:
                                     first_data_line, names, piece_bytes=piece):
                 yield DumpFrame(step, time, len(block), kind, boundary, lo, hi, names, block,
                                 units)
+        def rows(begin, stop, row0, count):
+            """Rows ``row0`` to ``row0 + count - 1``, which lie in bytes ``[begin, stop)``."""
+            parts = [block for _, block in _pieces(
+                p, begin, stop, len(names), count, step, first_data_line + row0, names,
+                piece_bytes=piece)]
+            data = parts[0] if len(parts) == 1 else np.concatenate(parts)
+            return DumpFrame(step, time, count, kind, boundary, lo, hi, names, data, units)
         head.chunks = chunks
+        head.rows = rows
+        head.region = (start + data_offset, end, first_data_line)
         return head
     data = _parse_region(p, start + data_offset, end, len(names), n, step, first_data_line, names)
     return DumpFrame(step, time, n, kind, boundary, lo, hi, names, data, units)
+
+
+def block_offsets(path, begin, end, n, rows, comm):
+    """Byte offsets of the first row of every block of ``rows`` rows in the ``n`` rows that
+    fill bytes ``[begin, end)`` of a file, found by the ranks of ``comm`` together: each counts
+    the newlines of an equal share of the bytes, and the rank whose share holds a block's first
+    row finds its offset. Returns ``nb + 1`` offsets (the last is ``end``) on every rank."""
+    p = Path(path)
+    nb = -(-n // rows)
+    rank, size = comm.Get_rank(), comm.Get_size()
+    lo = begin + (end - begin) * rank // size
+    hi = begin + (end - begin) * (rank + 1) // size
+    counts = []
+    with open(p, "rb") as fh:
+        fh.seek(lo)
+        at = lo
+        while at < hi:
+            data = fh.read(min(PIECE_BYTES, hi - at))
+            if not data:
+                break
+            counts.append(data.count(b"\n"))
+            at += len(data)
+        before = comm.exscan(sum(counts)) if size > 1 else 0
+        before = before or 0
+        found = {}
+        seen = before
+        for piece, count in enumerate(counts):
+            # row m (m >= 1) starts just after the m-th newline of the region
+            firsts = [b for b in range(1, nb) if seen < b * rows <= seen + count]
+            if firsts:
+                start = lo + piece * PIECE_BYTES
+                fh.seek(start)
+                data = np.frombuffer(fh.read(min(PIECE_BYTES, hi - start)), dtype=np.uint8)
+                newlines = np.flatnonzero(data == 10)
+                for b in firsts:
+                    found[b] = start + int(newlines[b * rows - seen - 1]) + 1
+            seen += count
+    merged = {}
+    for part in comm.allgather(found):
+        merged.update(part)
+    missing = [b for b in range(1, nb) if b not in merged]
+    if missing:
+        raise ReadError(p, f"the frame is truncated: row {missing[0] * rows + 1} of {n} is "
+                           f"missing", expected=f"{n} rows")
+    return [begin] + [merged[b] for b in range(1, nb)] + [end]

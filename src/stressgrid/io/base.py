@@ -157,7 +157,8 @@ class Reader:
                 part = table.iloc[a:a + rows]
                 if len(part):
                     yield base.with_contacts(part)
-        return FrameStream(base, chunks, f"{self.path.name} frame {self._index(frame)}")
+        return FrameStream(base, chunks, f"{self.path.name} frame {self._index(frame)}",
+                           n_contacts=len(table))
 
     def _table_files(self) -> dict:
         """Which file each table of a Snapshot comes from (names the file in errors)."""

@@ -197,23 +197,46 @@ def open_dumps(reader, contact_label, wall_label):
 def contact_stream(reader, k, snap, rows, contacts_of):
     """Frame k as a FrameStream whose contacts are parsed from ``reader.pairs`` piece by piece:
     ``contacts_of(piece, first_row)`` turns each piece (a DumpFrame) into a contact table,
-    which is validated against ``snap``'s particles."""
+    which is validated against ``snap``'s particles. Split over MPI ranks, each rank reads only
+    the bytes of its own blocks of rows."""
+    from ..blocks import BLOCK_ROWS, Block, n_blocks, share
     from ..stream import FrameStream
+
+    def header():
+        return _text.read_dump_frame(reader.pairs.path, reader.pairs.index, k, chunk_rows=rows)
+
+    def validated(pf, first):
+        table = contacts_of(pf, first)
+        try:
+            return snap.with_contacts(table)
+        except InputError as exc:
+            raise InputError(f"{reader.pairs.path} (timestep {pf.step}, the chunk from row "
+                             f"{first + 1}): {exc}") from None
 
     def chunks():
         if reader.pairs is None:
             return
-        head = _text.read_dump_frame(reader.pairs.path, reader.pairs.index, k, chunk_rows=rows)
         first = 0
-        for pf in head.chunks():
-            table = contacts_of(pf, first)
-            try:
-                yield snap.with_contacts(table)
-            except InputError as exc:
-                raise InputError(f"{reader.pairs.path} (timestep {pf.step}, the chunk from row "
-                                 f"{first + 1}): {exc}") from None
+        for pf in header().chunks():
+            yield validated(pf, first)
             first += pf.n
-    return FrameStream(snap, chunks, f"{reader.path.name} frame {k}")
+
+    def split(comm):
+        head = header()
+        begin, end, _ = head.region
+        size = BLOCK_ROWS
+        offsets = _text.block_offsets(reader.pairs.path, begin, end, head.n, size, comm)
+        for b in share(n_blocks(head.n, size), comm.Get_rank(), comm.Get_size()):
+            row0 = b * size
+            count = min(size, head.n - row0)
+            part = validated(head.rows(offsets[b], offsets[b + 1], row0, count), row0)
+            yield Block(b, part.ci, part.cj, part.cpoint, part.cforce, part.normal)
+
+    n = 0
+    if reader.pairs is not None:
+        n = header().n
+    return FrameStream(snap, chunks, f"{reader.path.name} frame {k}", n_contacts=n,
+                       split=split if reader.pairs is not None else None)
 
 
 def sphere_contact_points(x, radius, ri, rj, branch_ij, dist=None):
