@@ -1,7 +1,9 @@
 """Benchmark: grid_stress on millions of contacts from in-memory arrays (one core).
 
 Run by hand:  .venv/bin/python bench/bench_grid_stress.py [--side 100] [--grid 50] [--shuffle]
-Writes nothing; paste the printed lines into docs/performance.md.
+Writes nothing; paste the printed lines into docs/performance.md. The first ``grid_stress`` call
+on a shuffled snapshot includes its one-off reordering (kept with the snapshot and reused by
+every later call); the others are the best of three.
 
 The assembly is a jittered cubic lattice of side**3 spheres with its 6-connected neighbours in
 contact (side = 100 gives 1,000,000 particles and 2,970,000 contacts) and a floor contact under
@@ -104,6 +106,9 @@ def main():
           f"{nbytes / 2**20:.0f} MiB; grid {shape}; "
           f"OMP/numba threads {os.environ.get('NUMBA_NUM_THREADS', 'default')}")
     print(f"Snapshot construction and validation: {t_build:.3f} s")
+    t_first = best(lambda: sg.grid_stress(snap, "bagi", shape), repeat=1)
+    print(f"grid_stress bagi, first call (with the one-off reordering of a shuffled frame): "
+          f"{t_first:.3f} s = {nc / t_first / 1e6:.1f} M contacts/s")
     t_bagi = best(lambda: sg.grid_stress(snap, "bagi", shape))
     print(f"grid_stress bagi: {t_bagi:.3f} s = {nc / t_bagi / 1e6:.1f} M contacts/s")
     snap2 = sg.Snapshot(particles, contacts, walls)   # fresh: kinematics not cached

@@ -393,7 +393,8 @@ def farthest_contact_point(rows, points, x, rb, period, limit):
 
 # --- spatial order: a one-off reordering that makes shuffled frames as fast as ordered ones ---
 
-MORTON_BITS = 10        # per axis: a 1024³ lattice of keys, ample for locality
+MORTON_BITS = 20        # per axis: keys of 60 bits
+SHIFT = 6               # contacts sorted by groups of 64 consecutive Morton ranks
 
 
 @_jit
@@ -446,57 +447,73 @@ def morton_order(x):
 
 
 @_jit
-def scattered(rank, ci, samples, far):
+def scattered(x, ci, samples, far_rows, spacings):
     """Fraction of ``samples`` evenly spread pairs of consecutive contacts whose first particles
-    are more than ``far`` apart in row or in Morton rank: how randomly the contacts visit the
-    particles and the cells."""
+    are far apart in memory (more than ``far_rows`` rows) or in space (more than ``spacings``
+    mean spacings, ``spacings · n^(-1/3)`` of the particles' extent, along an axis): how randomly the contacts
+    visit the particles and the cells."""
     m = ci.shape[0]
     if m < 2:
         return 0.0
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for p in range(x.shape[0]):
+        for c in range(3):
+            lo[c] = min(lo[c], x[p, c])
+            hi[c] = max(hi[c], x[p, c])
     s = min(samples, m - 1)
+    root = x.shape[0] ** (1.0 / 3.0)
     hits = 0
     for t in range(s):
         k = (t * (m - 1)) // s
         a = ci[k]
         b = ci[k + 1]
-        if abs(a - b) > far or abs(rank[a] - rank[b]) > far:
+        far = abs(a - b) > far_rows
+        for c in range(3):
+            if abs(x[a, c] - x[b, c]) * root > spacings * (hi[c] - lo[c]):
+                far = True
+        if far:
             hits += 1
     return hits / s
 
 
 @_jit
 def spatial_contacts(rank, ci, cj, cpoint, cforce, normal, use_normal):
-    """The contacts in the Morton order of their lower particle (a stable counting sort), with
-    their particle rows renumbered to Morton ranks: ``(ci, cj, cpoint, cforce, normal)``."""
+    """The contacts in the Morton order of their lower particle (a stable counting sort on
+    groups of 4 consecutive ranks, whose 256 KiB of counters stay in cache), with their
+    particle rows renumbered to Morton ranks: ``(ci, cj, cpoint, cforce, normal)``. The rows are
+    read in order and written to their places."""
     m = ci.shape[0]
-    n = rank.shape[0]
-    count = np.zeros(n + 1, np.int64)
-    key = np.empty(m, np.int64)
+    nbins = (rank.shape[0] >> SHIFT) + 1
+    count = np.zeros(nbins + 1, np.int64)
+    ri = np.empty(m, np.int64)
+    rj = np.empty(m, np.int64)
     for k in range(m):
         a = rank[ci[k]]
         b = rank[cj[k]]
-        key[k] = a if a < b else b
-        count[key[k] + 1] += 1
-    for b in range(n):
+        ri[k] = a
+        rj[k] = b
+        count[((a if a < b else b) >> SHIFT) + 1] += 1
+    for b in range(nbins):
         count[b + 1] += count[b]
-    order = np.empty(m, np.int64)
-    for k in range(m):
-        order[count[key[k]]] = k
-        count[key[k]] += 1
     oi = np.empty(m, np.int64)
     oj = np.empty(m, np.int64)
     op = np.empty((m, 3))
     of = np.empty((m, 3))
     on = np.empty((m if use_normal else 0, 3))
-    for t in range(m):
-        k = order[t]
-        oi[t] = rank[ci[k]]
-        oj[t] = rank[cj[k]]
-        for a in range(3):
-            op[t, a] = cpoint[k, a]
-            of[t, a] = cforce[k, a]
+    for k in range(m):
+        a = ri[k]
+        b = rj[k]
+        g = (a if a < b else b) >> SHIFT
+        t = count[g]
+        count[g] = t + 1
+        oi[t] = a
+        oj[t] = b
+        for c in range(3):
+            op[t, c] = cpoint[k, c]
+            of[t, c] = cforce[k, c]
             if use_normal:
-                on[t, a] = normal[k, a]
+                on[t, c] = normal[k, c]
     return oi, oj, op, of, on
 
 

@@ -335,12 +335,19 @@ def cmd_grid(args):
     (out,) = _targets(args, ("-o", args.output, (".vti", ".csv", ".parquet", ".h5", ".hdf5")))
     shape = _shape(args.shape)
     bounds = _bounds(args.bounds)
-    if args.chunk is not None:      # the contacts read and summed chunk by chunk
+    comm = _mpi_world()
+    if args.chunk is not None or comm is not None:
+        # the contacts read and summed chunk by chunk; under mpiexec each rank reads and sums
+        # its share of the contact blocks (of the file's bytes, for LAMMPS and LIGGGHTS dumps)
         with _open_input(args) as reader:
-            snap = reader.stream(chunk_rows=args.chunk)
+            snap = reader.stream(chunk_rows=args.chunk or 1_000_000)
     else:
         snap = _load(args)
-    field = sg.grid_stress(snap, args.formula, shape, bounds=bounds)
+    field = sg.grid_stress(snap, args.formula, shape, bounds=bounds, comm=comm)
+    whole = sg.stress(snap, args.formula, region=sg.Box(field.grid.lo, field.grid.hi),
+                      comm=comm)
+    if comm is not None and comm.Get_rank() != 0:
+        return                      # every rank has the field; rank 0 writes and reports
     if out is not None:
         suffix = out.suffix.lower()
         if suffix == ".vti":
@@ -355,7 +362,6 @@ def cmd_grid(args):
     zz = field.component("zz")[field.count > 0]
     rai = np.where(field.count > 0, field.rai(), -1)
     worst = np.unravel_index(int(np.argmax(rai)), field.shape)
-    whole = sg.stress(snap, args.formula, region=sg.Box(field.grid.lo, field.grid.hi))
     dev = np.linalg.norm(field.total() - whole) / max(np.linalg.norm(whole), 1e-300)
     print(f"{args.formula} on a {'x'.join(map(str, shape))} grid over "
           f"{field.grid.lo.round(6).tolist()} .. {field.grid.hi.round(6).tolist()} m: "
@@ -630,7 +636,8 @@ def build_parser():
     p.add_argument("-o", "--output", help="out.vti, out.csv, out.parquet or out.h5")
     p.add_argument("--chunk", type=_positive_int, metavar="ROWS",
                    help="read and sum the contacts about ROWS at a time (memory: the particles "
-                        "and one chunk; the field is the same)")
+                        "and one chunk; the field is the same). Under mpiexec the ranks split "
+                        "the frame's contacts between them")
     p.set_defaults(func=cmd_grid)
 
     p = sub.add_parser("sweep", help="grid-resolution sweep at a probe point")

@@ -94,7 +94,7 @@ def _not_empty(ps, reg):
 
 
 def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
-           kinetic=False):
+           kinetic=False, comm=None):
     """Average stress tensor of one formula over one region (SPEC §3).
 
     Parameters
@@ -111,6 +111,9 @@ def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kine
     kinematics : "auto", "data" or "derived"
     kinetic : bool
         Also return the kinetic (streaming) term, separately.
+    comm : mpi4py communicator, optional
+        Split the frame's contacts over the ranks (see :func:`stressgrid.partial_sums`); every
+        rank gets the result, bitwise the same whatever the number of ranks.
 
     Returns
     -------
@@ -128,7 +131,7 @@ def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kine
     reg = _region(base, region)
     v = _volume(volume)
     ps = partial_sums(snap, reg, origin=origin, formulas=(name,), kinematics=kinematics,
-                      kinetic=kinetic)
+                      kinetic=kinetic, comm=comm)
     _not_empty(ps, reg)
     sigma = _finite(ps.sigma(name, volume=v)[0], name)
     if kinetic:
@@ -150,7 +153,7 @@ def _grid(snap, shape, bounds):
 
 
 def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
-                kinetic=False):
+                kinetic=False, comm=None):
     """Stress in every cell of a grid.
 
     Parameters
@@ -162,6 +165,10 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
     shape : (nx, ny, nz) or Grid
     bounds : (lo, hi), optional
         Default: the particles' extent.
+    comm : mpi4py communicator, optional
+        Split one frame's contacts over the ranks (``mpiexec -n P``): each sums its share of the
+        contact blocks, and every rank gets the whole field, bitwise the same whatever P (see
+        :func:`stressgrid.partial_sums`).
 
     Examples
     --------
@@ -178,7 +185,7 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
     names = resolve_formulas(formula)
     grid = _grid(base, shape, bounds)
     ps = partial_sums(snap, grid, origin=origin, formulas=names, kinematics=kinematics,
-                      kinetic=kinetic)
+                      kinetic=kinetic, comm=comm)
     if ps.scalars[:, K.C_COUNT].sum() == 0:
         raise InputError(f"grid bounds {_span(grid.lo, grid.hi)}: no particle is inside")
     fields = {n: StressField(ps, n, kinetic=kinetic) for n in names}
@@ -211,7 +218,7 @@ def region_counts(sums) -> dict:
 
 
 def compare(snap, formulas="all", region=None, volume=None, origin=(0.0, 0.0, 0.0),
-            kinematics="auto"):
+            kinematics="auto", comm=None):
     """One table: formula × the 9 components, RAI and the axis-independent asymmetry (fractions).
 
     Examples
@@ -225,7 +232,8 @@ def compare(snap, formulas="all", region=None, volume=None, origin=(0.0, 0.0, 0.
     names = resolve_formulas(formulas)
     reg = _region(base, region)
     v = _volume(volume)
-    ps = partial_sums(snap, reg, origin=origin, formulas=names, kinematics=kinematics)
+    ps = partial_sums(snap, reg, origin=origin, formulas=names, kinematics=kinematics,
+                      comm=comm)
     _not_empty(ps, reg)
     rows = []
     for n in names:
@@ -258,7 +266,7 @@ def _probe_points(grid_bounds, probes):
 
 
 def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0, 0.0),
-          kinematics="auto"):
+          kinematics="auto", comm=None):
     """Grid-resolution sweep (the paper's Table 7 and Fig. 16).
 
     For each grid shape, the stress of the cell that contains each probe point, the cell's
@@ -284,12 +292,13 @@ def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0,
         lo, hi = base.extent()
     else:
         lo, hi = (_vec3(b, "bounds") for b in bounds)
-    whole = stress(snap, name, region=Box(lo, hi), origin=origin, kinematics=kinematics)
+    whole = stress(snap, name, region=Box(lo, hi), origin=origin, kinematics=kinematics,
+                   comm=comm)
     pts = _probe_points((lo, hi), probes)
     rows = []
     for shape in shapes:
         grid = Grid(lo, hi, shape)
-        field = grid_stress(snap, name, grid, origin=origin, kinematics=kinematics)
+        field = grid_stress(snap, name, grid, origin=origin, kinematics=kinematics, comm=comm)
         total = field.total()
         scale = np.linalg.norm(whole)
         check = np.linalg.norm(total - whole) / scale if scale > 0 else 0.0

@@ -58,7 +58,8 @@ def sides(*args):
 
 
 SORT_MIN_ROWS = 1 << 16     # smaller blocks fit in the caches whatever their order
-_FAR = 1024                 # rows or Morton ranks apart: a jump to another part of memory
+_FAR = 1024                 # rows apart: a jump to another part of memory
+FAR_SPACINGS = 8.0          # mean particle spacings apart: a jump to another part of space
 _EMPTY_I = np.zeros(0, np.int64)
 _EMPTY_V = np.zeros((0, 3))
 
@@ -77,9 +78,10 @@ def _prepared(block, snap):
     renumbered to Morton ranks; then every contact side's reads and writes fall near the one
     before, and the block sums as fast as a lattice-ordered one. The choice and the order
     depend only on the block and the particles, so every path makes the same."""
-    _, rank = _morton(snap)
-    if len(block) < SORT_MIN_ROWS or K.scattered(rank, block.ci, 4096, _FAR) <= 0.5:
+    if len(block) < SORT_MIN_ROWS or K.scattered(snap.x, block.ci, 4096, _FAR,
+                                                         FAR_SPACINGS) <= 0.5:
         return False, block, block
+    _, rank = _morton(snap)
     use_normal = block.normal is not None
     ci, cj, cp, cf, nn = K.spatial_contacts(rank, block.ci, block.cj, block.cpoint,
                                             block.cforce,
@@ -101,16 +103,25 @@ class _Space:
     """The particle arrays the side kernel reads, in row order and (made on first use) in
     Morton order for reordered blocks."""
 
-    def __init__(self, snap, pcell, owned, x):
-        self.snap, self.plain, self._morton = snap, (pcell, owned, x), None
+    def __init__(self, snap, target, pcell, owned, x):
+        self.snap, self.target, self.plain, self._morton = snap, target, (pcell, owned, x), None
+        self.all_owned = bool(owned.all())
 
     def arrays(self, reordered):
         if not reordered:
             return self.plain
         if self._morton is None:
-            order, _ = _morton(self.snap)
+            snap = self.snap
+            order, _ = _morton(snap)
             pcell, owned, x = self.plain
-            self._morton = (pcell[order], owned[order], K.take_rows(x, order))
+            if x is snap.x:             # not wrapped: the reordered positions are kept
+                if "morton_x" not in snap._cache:
+                    snap._cache["morton_x"] = K.take_rows(x, order)
+                xm = snap._cache["morton_x"]
+            else:
+                xm = K.take_rows(x, order)
+            owned_m = np.ones(len(order), np.bool_) if self.all_owned else owned[order]
+            self._morton = (_cells(self.target, xm), owned_m, xm)
         return self._morton
 
 
@@ -124,7 +135,8 @@ def _contact_pass(prepared, snap, space, ps, need_sides, need_forces, comm=None)
     try:
         for reordered, block, original in prepared:
             if need_sides:
-                out = np.zeros_like(ps.buffer)
+                # the first block goes into the (zero) buffer itself, the others into new ones
+                out = ps.buffer if not sides_tree.nodes else np.zeros_like(ps.buffer)
                 pcell, owned, x = space.arrays(reordered)
                 use_normal = block.normal is not None
                 sides(pcell, owned, x, block.ci, block.cj, block.cpoint, block.cforce,
@@ -167,7 +179,10 @@ def cell_membership(snap, target) -> np.ndarray:
     if not isinstance(target, (Grid, Box, Region)):
         raise InputError(f"region: got {type(target).__name__}, expected a stressgrid Box, "
                          f"Region or Grid")
-    x = _positions(snap, target)
+    return _cells(target, _positions(snap, target))
+
+
+def _cells(target, x):
     if isinstance(target, Grid):
         return target.cell_of(x)
     return np.where(target.contains(x), 0, -1).astype(np.int64)
@@ -337,7 +352,7 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
         if owned.shape != (snap.n_particles,):
             raise InputError(f"owned: got shape {owned.shape}, expected ({snap.n_particles},)")
     x = _positions(snap, target)
-    space = _Space(snap, pcell, owned, x)
+    space = _Space(snap, target, pcell, owned, x)
     split = comm is not None and comm.Get_size() > 1
     if stream is not None or split:
         # blocks read (or taken) one after another, or this rank's share of them; the force

@@ -1,0 +1,246 @@
+"""Contacts in fixed blocks, summed in a fixed tree: every path (one pass, chunks of a stream,
+threads, MPI ranks) gives the same bits, and the spatial reordering of shuffled blocks changes
+nothing but round-off."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import stressgrid as sg
+from stressgrid import blocks, sums
+from stressgrid.blocks import Tree
+
+BED = Path(__file__).resolve().parents[1] / "data" / "lammps_bed"
+A, P, W = BED / "bed.atoms.dump", BED / "bed.pairs.dump", BED / "bed.walls.dump"
+MPIEXEC = Path(sys.executable).with_name("mpiexec")
+SCRIPT = Path(__file__).with_name("mpi") / "split_frame.py"
+ROWS = 100                                   # 1224 contacts: 13 blocks, the last of 24
+
+
+@pytest.fixture
+def small_blocks(monkeypatch):
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", ROWS)
+    monkeypatch.setattr(sums, "SORT_MIN_ROWS", 32)
+    monkeypatch.setattr(sums, "FAR_SPACINGS", 0.5)     # a small bed: judged as a big one
+
+
+def _binomial(trees):
+    """reduce_tree's pattern of merges over ranks, without MPI."""
+    step = 1
+    while step < len(trees):
+        for r in range(0, len(trees), 2 * step):
+            if r + step < len(trees):
+                trees[r].extend(trees[r + step])
+        step *= 2
+    return trees[0].total()
+
+
+def test_the_tree_gives_the_same_bits_for_any_split_into_runs():
+    rng = np.random.default_rng(4)
+    values = [rng.normal(size=6) * 10.0 ** rng.integers(-9, 9, size=6) for _ in range(40)]
+    for n in range(1, 41):
+        one = Tree()
+        for k in range(n):
+            one.add(k, [values[k].copy()])
+        want = one.total()[0]
+        assert np.allclose(want, np.sum(values[:n], axis=0), rtol=1e-12, atol=0)
+        for _ in range(6):
+            ranks = int(rng.integers(1, 6))
+            edges = [n * r // ranks for r in range(ranks + 1)]
+            trees = []
+            for r in range(ranks):
+                t = Tree()
+                for k in range(edges[r], edges[r + 1]):
+                    t.add(k, [values[k].copy()])
+                trees.append(t)
+            got = _binomial(trees)[0]
+            assert got.tobytes() == want.tobytes(), (n, ranks)
+    # a plain left-to-right sum is a different order: the tree is not that
+    seq = np.zeros(6)
+    for v in values:
+        seq = seq + v
+    assert not np.array_equal(seq, one.total()[0])
+
+
+def test_a_tree_refuses_a_gap():
+    t = Tree()
+    t.add(0, [np.zeros(2)])
+    with pytest.raises(ValueError, match="does not follow"):
+        t.add(2, [np.zeros(2)])
+
+
+def _shuffled_pairs(tmp_path, seed=3):
+    """The bed's pair dump with its rows in random order (as after LAMMPS atom sorting)."""
+    lines = P.read_text().splitlines(keepends=True)
+    at = next(k for k, line in enumerate(lines) if line.startswith("ITEM: ENTRIES")) + 1
+    rows = lines[at:]
+    order = np.random.default_rng(seed).permutation(len(rows))
+    out = tmp_path / "shuffled.pairs.dump"
+    out.write_text("".join(lines[:at] + [rows[k] for k in order]))
+    return out
+
+
+def _fields(snap_or_stream, shape=(3, 3, 4), **kw):
+    return {n: f.sigma for n, f in sg.grid_stress(snap_or_stream, "all", shape, **kw).items()}
+
+
+def test_shuffled_blocks_are_reordered_and_agree_with_one_plain_pass(tmp_path, monkeypatch):
+    pairs = _shuffled_pairs(tmp_path)
+    snap = sg.read(A, contacts=pairs, walls=W)
+    plain = _fields(snap)                              # one block, not reordered (small)
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", ROWS)
+    monkeypatch.setattr(sums, "SORT_MIN_ROWS", 32)
+    monkeypatch.setattr(sums, "FAR_SPACINGS", 0.5)     # a small bed: judged as a big one
+    fresh = sg.read(A, contacts=pairs, walls=W)
+    got = _fields(fresh)
+    prepared = sums._whole_blocks(fresh)
+    assert len(prepared) == 13 and sum(r for r, _, _ in prepared) >= 10
+    for name in sg.FORMULAS:
+        scale = np.abs(plain[name]).max()
+        assert np.allclose(got[name], plain[name], rtol=1e-11, atol=1e-12 * scale), name
+    # the reordered block holds the same contacts: renumbered rows, same forces
+    reordered, blk, original = next(p for p in prepared if p[0])
+    order, rank = sums._morton(fresh)
+    assert sorted(map(tuple, np.column_stack([order[blk.ci], order[blk.cj]]))) == \
+        sorted(map(tuple, np.column_stack([original.ci, original.cj])))
+    assert np.isclose(blk.cforce.sum(), original.cforce.sum(), rtol=1e-12)
+
+
+def _lattice(side, shuffle):
+    """side³ spheres on a cubic lattice, each in contact with its 6 neighbours; in lattice
+    order, or with particle rows, ids and contact rows in random order."""
+    rng = np.random.default_rng(1)
+    idx = np.stack(np.meshgrid(*[np.arange(side)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    n = len(idx)
+    x = idx + rng.uniform(-0.05, 0.05, (n, 3))
+    flat = np.arange(n).reshape(side, side, side)
+    pairs = [(np.take(flat, np.arange(side - 1), axis=a).ravel(),
+              np.take(flat, np.arange(1, side), axis=a).ravel()) for a in range(3)]
+    i = np.concatenate([p[0] for p in pairs])
+    j = np.concatenate([p[1] for p in pairs])
+    f = rng.normal(size=(len(i), 3))
+    ids, prow, crow = np.arange(n) + 1, np.arange(n), np.arange(len(i))
+    if shuffle:
+        ids, prow, crow = rng.permutation(n) + 1, rng.permutation(n), rng.permutation(len(i))
+    mid = 0.5 * (x[i] + x[j])
+    particles = {"id": ids[prow], "x": x[prow, 0], "y": x[prow, 1], "z": x[prow, 2],
+                 "radius": np.full(n, 0.55), "mass": np.ones(n)}
+    contacts = {"i": ids[i][crow], "j": ids[j][crow], "cx": mid[crow, 0], "cy": mid[crow, 1],
+                "cz": mid[crow, 2], "fx": f[crow, 0], "fy": f[crow, 1], "fz": f[crow, 2]}
+    return sg.Snapshot(particles, contacts)
+
+
+def test_only_scattered_big_blocks_are_reordered():
+    ordered, shuffled = _lattice(42, False), _lattice(42, True)    # 218,694 contacts
+    assert shuffled.n_contacts > sums.SORT_MIN_ROWS
+    assert [r for r, _, _ in sums._whole_blocks(ordered)] == [False]
+    assert [r for r, _, _ in sums._whole_blocks(shuffled)] == [True]
+    a = sg.grid_stress(ordered, "bagi", (7, 7, 7)).sigma
+    b = sg.grid_stress(shuffled, "bagi", (7, 7, 7)).sigma
+    assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(a).max())
+
+
+@pytest.mark.parametrize("rows", [1, 37, ROWS, 250, 10 ** 6])
+def test_streams_threads_and_blocks_give_the_same_bits(tmp_path, small_blocks, rows):
+    pairs = _shuffled_pairs(tmp_path)
+    whole = _fields(sg.read(A, contacts=pairs, walls=W))
+    with sg.open(A, contacts=pairs, walls=W) as reader:
+        stream = reader.stream(chunk_rows=rows)
+        streamed = _fields(stream)
+    with sg.threads(1):
+        one_thread = _fields(sg.read(A, contacts=pairs, walls=W))
+    h5 = tmp_path / "bed.h5"
+    sg.write(h5, sg.read(A, contacts=pairs, walls=W))
+    with sg.open(h5) as reader:                     # the generic stream: slices of the frame
+        sliced = _fields(reader.stream(chunk_rows=rows))
+    for name in sg.FORMULAS:
+        for other in (streamed, one_thread, sliced):
+            assert other[name].tobytes() == whole[name].tobytes(), name
+
+
+def _mpi(ranks, out, pairs=P):
+    env = dict(os.environ, STRESSGRID_BLOCK_ROWS=str(ROWS), NUMBA_NUM_THREADS="1")
+    return subprocess.run([str(MPIEXEC), "-n", str(ranks), sys.executable, "-m", "mpi4py",
+                           str(SCRIPT), str(A), str(pairs), str(W), str(out)],
+                          capture_output=True, timeout=300, env=env)
+
+
+@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+def test_a_frame_split_over_1_2_3_ranks_gives_the_same_bits(tmp_path, small_blocks):
+    pairs = _shuffled_pairs(tmp_path)
+    serial = _fields(sg.read(A, contacts=pairs, walls=W))
+    for ranks in (1, 2, 3):
+        out = tmp_path / f"split{ranks}.npz"
+        r = _mpi(ranks, out, pairs)
+        assert r.returncode == 0, r.stderr.decode()
+        got = np.load(out)
+        for name in sg.FORMULAS:
+            assert got[f"stream_{name}"].tobytes() == serial[name].tobytes(), (ranks, name)
+            assert got[f"snapshot_{name}"].tobytes() == serial[name].tobytes(), (ranks, name)
+
+
+@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+def test_a_bad_row_on_one_rank_ends_every_rank_with_its_message(tmp_path):
+    lines = P.read_text().splitlines(keepends=True)
+    bad_at = len(lines) - 40                          # in the last rank's bytes
+    fields = lines[bad_at].split()
+    fields[1] = "99999"                               # an atom id that is not in the atoms dump
+    lines[bad_at] = " ".join(fields) + "\n"
+    pairs = tmp_path / "bad.pairs.dump"
+    pairs.write_text("".join(lines))
+    r = _mpi(3, tmp_path / "never.npz", pairs)
+    err = r.stderr.decode()
+    assert r.returncode == 1, err
+    assert "99999" in err and err.count("error:") == 1
+    assert not (tmp_path / "never.npz").exists()
+
+
+def test_block_offsets_find_every_block_start(tmp_path):
+    from stressgrid.io import _text
+
+    class OneRank:
+        def Get_rank(self):
+            return 0
+
+        def Get_size(self):
+            return 1
+
+        def allgather(self, x):
+            return [x]
+
+        def exscan(self, x):
+            return None
+
+    text = "".join(f"{k} {k * k}\n" for k in range(1000))
+    path = tmp_path / "rows.txt"
+    path.write_text(text)
+    offsets = _text.block_offsets(path, 0, len(text), 1000, 64, OneRank())
+    starts = np.cumsum([0] + [len(f"{k} {k * k}\n") for k in range(1000)])
+    assert offsets == [int(starts[b * 64]) for b in range(16)] + [len(text)]
+    with pytest.raises(sg.ReadError, match="truncated"):
+        _text.block_offsets(path, 0, len(text), 2000, 64, OneRank())
+
+
+@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+def test_cli_grid_under_mpiexec_writes_the_serial_csv(tmp_path):
+    exe = str(Path(sys.executable).with_name("stressgrid"))
+    pairs = _shuffled_pairs(tmp_path)
+    env = dict(os.environ, STRESSGRID_BLOCK_ROWS=str(ROWS), NUMBA_NUM_THREADS="1")
+    base = ["grid", str(A), "--contacts", str(pairs), "--walls", str(W), "--shape", "3x3x4",
+            "--formula", "nicot2"]
+    outs = []
+    for label, pre in (("serial", []), ("mpi2", [str(MPIEXEC), "-n", "2"]),
+                       ("mpi3", [str(MPIEXEC), "-n", "3"])):
+        out = tmp_path / f"{label}.csv"
+        r = subprocess.run(pre + [exe, *base, "-o", str(out)], capture_output=True,
+                           timeout=300, env=env)
+        assert r.returncode == 0, r.stderr.decode()
+        assert r.stdout.decode().count("whole-region check") == 1     # rank 0 reports
+        outs.append(out.read_bytes())
+    assert outs[0] == outs[1] == outs[2]
