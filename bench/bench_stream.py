@@ -1,12 +1,15 @@
 """Benchmark: peak memory and time of `stressgrid grid` on LAMMPS dumps, whole and streamed
 (`--chunk`).
 
-Run by hand:  .venv/bin/python bench/bench_stream.py [--side 70] [--chunk 100000]
+Run by hand:  .venv/bin/python bench/bench_stream.py [--side 70] [--chunk 100000] [--shuffle]
+                                                   [--ranks 2]
 Writes an atoms dump and a `compute pair/local` dump of the jittered lattice of
-bench_grid_stress.py (side**3 spheres, their 6-connected neighbours in contact) under --dir,
-then runs the command line on them with and without --chunk, each in a fresh process, and
-prints wall time and peak resident memory (ru_maxrss of the child) and whether the two CSV
-fields are byte-identical.
+bench_grid_stress.py (side**3 spheres, their 6-connected neighbours in contact; with --shuffle
+atom rows, ids and contact rows in random order) under --dir, then runs the command line on
+them with and without --chunk (and with --ranks, under `mpiexec -n P`, which splits the contact
+dump's bytes between the ranks), each in a fresh process, and prints wall time and peak
+resident memory (ru_maxrss of the child: for mpiexec, of its largest process) and whether the
+CSV fields are byte-identical.
 """
 
 from __future__ import annotations
@@ -21,16 +24,20 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_grid_stress import lattice  # noqa: E402
+from bench_grid_stress import lattice, shuffle  # noqa: E402
 
 EXE = str(Path(sys.executable).with_name("stressgrid"))
 
 
-def write_dumps(d: Path, side: int):
-    atoms, pairs = d / f"lattice{side}.atoms.dump", d / f"lattice{side}.pairs.dump"
+def write_dumps(d: Path, side: int, shuffled: bool = False):
+    name = f"lattice{side}{'s' if shuffled else ''}"
+    atoms, pairs = d / f"{name}.atoms.dump", d / f"{name}.pairs.dump"
     if atoms.exists() and pairs.exists():
         return atoms, pairs
     p, c, w, _ = lattice(side)
+    if shuffled:
+        p, c, w = shuffle(p, c, w)
+        p["id"], c["i"], c["j"] = p["id"] - 1, c["i"] - 1, c["j"] - 1     # ids written + 1
     n = len(p["id"])
     x = np.column_stack([p["x"], p["y"], p["z"]])
     lo, hi = x.min(axis=0) - 1e-3, x.max(axis=0) + 1e-3
@@ -70,10 +77,12 @@ def main():
     ap.add_argument("--side", type=int, default=70)
     ap.add_argument("--chunk", type=int, default=100_000)
     ap.add_argument("--dir", default="/tmp/sg_bench_stream")
+    ap.add_argument("--shuffle", action="store_true")
+    ap.add_argument("--ranks", type=int, default=0, help="also under mpiexec -n RANKS")
     args = ap.parse_args()
     d = Path(args.dir)
     d.mkdir(parents=True, exist_ok=True)
-    atoms, pairs = write_dumps(d, args.side)
+    atoms, pairs = write_dumps(d, args.side, args.shuffle)
     mb = (atoms.stat().st_size + pairs.stat().st_size) / 1e6
     print(f"{args.side ** 3:,} atoms; dumps {mb:.0f} MB (contacts {pairs.stat().st_size / 1e6:.0f} "
           f"MB)")
@@ -84,6 +93,11 @@ def main():
     t_w, m_w = run(base + ["-o", str(d / "whole.csv")])
     print(f"whole frame: {t_w:.2f} s, peak {m_w:.0f} MiB")
     same = (d / "streamed.csv").read_bytes() == (d / "whole.csv").read_bytes()
+    if args.ranks:
+        mpiexec = str(Path(sys.executable).with_name("mpiexec"))
+        t_m, m_m = run([mpiexec, "-n", str(args.ranks)] + base + ["-o", str(d / "ranks.csv")])
+        print(f"mpiexec -n {args.ranks}: {t_m:.2f} s, peak {m_m:.0f} MiB")
+        same = same and (d / "ranks.csv").read_bytes() == (d / "whole.csv").read_bytes()
     print(f"fields identical: {same}")
 
 

@@ -100,12 +100,12 @@ def test_shuffled_blocks_are_reordered_and_agree_with_one_plain_pass(tmp_path, m
     fresh = sg.read(A, contacts=pairs, walls=W)
     got = _fields(fresh)
     prepared = sums._whole_blocks(fresh)
-    assert len(prepared) == 13 and sum(r for r, _, _ in prepared) >= 10
+    assert len(prepared) == 13 and sum(p[1] for p in prepared) >= 10
     for name in sg.FORMULAS:
         scale = np.abs(plain[name]).max()
         assert np.allclose(got[name], plain[name], rtol=1e-11, atol=1e-12 * scale), name
     # the reordered block holds the same contacts: renumbered rows, same forces
-    reordered, blk, original = next(p for p in prepared if p[0])
+    _, _, blk, original, _ = next(p for p in prepared if p[1])
     order, rank = sums._morton(fresh)
     assert sorted(map(tuple, np.column_stack([order[blk.ci], order[blk.cj]]))) == \
         sorted(map(tuple, np.column_stack([original.ci, original.cj])))
@@ -139,8 +139,8 @@ def _lattice(side, shuffle):
 def test_only_scattered_big_blocks_are_reordered():
     ordered, shuffled = _lattice(42, False), _lattice(42, True)    # 218,694 contacts
     assert shuffled.n_contacts > sums.SORT_MIN_ROWS
-    assert [r for r, _, _ in sums._whole_blocks(ordered)] == [False]
-    assert [r for r, _, _ in sums._whole_blocks(shuffled)] == [True]
+    assert [p[1] for p in sums._whole_blocks(ordered)] == [False]
+    assert [p[1] for p in sums._whole_blocks(shuffled)] == [True]
     a = sg.grid_stress(ordered, "bagi", (7, 7, 7)).sigma
     b = sg.grid_stress(shuffled, "bagi", (7, 7, 7)).sigma
     assert np.allclose(a, b, rtol=1e-12, atol=1e-12 * np.abs(a).max())
@@ -162,6 +162,26 @@ def test_streams_threads_and_blocks_give_the_same_bits(tmp_path, small_blocks, r
     for name in sg.FORMULAS:
         for other in (streamed, one_thread, sliced):
             assert other[name].tobytes() == whole[name].tobytes(), name
+
+
+def test_a_stream_in_good_order_holds_pieces_and_a_scattered_one_whole_blocks(
+        tmp_path, monkeypatch):
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", ROWS)
+    monkeypatch.setattr(sums, "SORT_MIN_ROWS", 32)
+    joined = []
+    real = sums.concat
+    monkeypatch.setattr(sums, "concat", lambda pieces: joined.append(len(pieces)) or
+                        real(pieces))
+    with sg.open(A, contacts=P, walls=W) as reader:          # neighbour-list order
+        ordered = _fields(reader.stream(chunk_rows=37))
+    assert joined == []                                      # never more than a piece held
+    assert all(v.tobytes() == w.tobytes() for v, w in zip(
+        ordered.values(), _fields(sg.read(A, contacts=P, walls=W)).values()))
+    monkeypatch.setattr(sums, "FAR_SPACINGS", 0.5)          # judged as a big bed
+    with sg.open(A, contacts=_shuffled_pairs(tmp_path), walls=W) as reader:
+        _fields(reader.stream(chunk_rows=37))
+    assert len(joined) == 12 and max(joined) == 4    # 100 rows from chunks of 37; the last
+    #                                                 block (24 rows) is too short to reorder
 
 
 def _mpi(ranks, out, pairs=P):
@@ -244,3 +264,19 @@ def test_cli_grid_under_mpiexec_writes_the_serial_csv(tmp_path):
         assert r.stdout.decode().count("whole-region check") == 1     # rank 0 reports
         outs.append(out.read_bytes())
     assert outs[0] == outs[1] == outs[2]
+
+
+def test_one_pass_gives_the_field_and_its_whole_region(tmp_path):
+    snap = sg.read(A, contacts=P, walls=W)
+    for name in ("bagi", "weber", "nicot2"):
+        field = sg.grid_stress(snap, name, (3, 3, 4), whole=True)
+        box = sg.Box(field.grid.lo, field.grid.hi)
+        assert field.whole.tobytes() == sg.stress(snap, name, region=box).tobytes()
+    with sg.open(A, contacts=P, walls=W) as reader:
+        stream = reader.stream(chunk_rows=200)
+        field = sg.grid_stress(stream, "weber", (3, 3, 4), whole=True)
+        read_once = stream.chunks_read
+        assert field.whole.tobytes() == sg.stress(stream, "weber", region=box).tobytes()
+        assert stream.chunks_read == 2 * read_once           # stress read it again
+    many = sg.partial_sums(snap, [sg.Grid(box.lo, box.hi, (2, 2, 2)), box])
+    assert np.allclose(many[0].buffer.sum(axis=0), many[1].buffer[0], rtol=1e-12, atol=1e-15)

@@ -31,8 +31,8 @@ import numpy as np
 
 from .errors import InputError
 
-__all__ = ["BLOCK_ROWS", "Block", "Tree", "block_rows", "n_blocks", "share", "snapshot_blocks",
-           "rebatch", "reduce_tree"]
+__all__ = ["BLOCK_ROWS", "Block", "Tree", "block_rows", "concat", "n_blocks", "share",
+           "snapshot_blocks", "rebatch", "reduce_tree"]
 
 
 def _rows_from_env() -> int:
@@ -81,6 +81,15 @@ def share(nb: int, rank: int, size: int) -> range:
     return range(nb * rank // size, nb * (rank + 1) // size)
 
 
+def concat(pieces) -> Block:
+    """One Block of consecutive pieces of a block."""
+    if len(pieces) == 1:
+        return pieces[0]
+    cols = [None if pieces[0][c] is None else np.concatenate([p[c] for p in pieces])
+            for c in range(1, 6)]
+    return Block(pieces[0].index, *cols)
+
+
 def snapshot_blocks(snap, wanted=None, rows=None):
     """The blocks of a Snapshot's contacts (views of its arrays), all or those in ``wanted``."""
     rows = BLOCK_ROWS if rows is None else rows
@@ -93,52 +102,31 @@ def snapshot_blocks(snap, wanted=None, rows=None):
 
 
 def rebatch(chunks, wanted=None, rows=None):
-    """Blocks from Snapshots of consecutive contact rows (the chunks of a stream, any sizes):
-    rows are collected until a block is full. With ``wanted`` (a range of block numbers) the
-    other blocks are skipped without being assembled."""
+    """Pieces of blocks from Snapshots of consecutive contact rows (the chunks of a stream, any
+    sizes): ``(index, piece, done)``, where ``piece`` is a Block of some of block ``index``'s
+    rows (views of the chunk's arrays; None for the mark that ends the last block) and
+    ``done`` says the block is complete. With ``wanted`` (a range of block numbers) the pieces
+    of the other blocks are skipped."""
     rows = BLOCK_ROWS if rows is None else rows
-    pending, have, index, start = [], 0, 0, 0    # start: rows of pending[0] already used
-
-    def take(count):
-        nonlocal pending, start
-        parts, need = [], count
-        while need:
-            arrays = pending[0]
-            left = len(arrays[0]) - start
-            use = min(left, need)
-            parts.append(tuple(None if a is None else a[start:start + use] for a in arrays))
-            need -= use
-            start += use
-            if start == len(arrays[0]):
-                pending.pop(0)
-                start = 0
-        return parts
-
-    def block(parts, b):
-        cols = []
-        for c in range(5):
-            if parts[0][c] is None:
-                cols.append(None)
-            else:
-                cols.append(parts[0][c] if len(parts) == 1 else
-                            np.concatenate([p[c] for p in parts]))
-        return Block(b, *cols)
-
+    index, filled = 0, 0                    # the block being filled, and its rows so far
     for chunk in chunks:
-        if chunk.n_contacts == 0:
-            continue
-        pending.append((chunk.ci, chunk.cj, chunk.cpoint, chunk.cforce, chunk.normal))
-        have += chunk.n_contacts
-        while have >= rows:
-            parts = take(rows)
-            have -= rows
+        m = chunk.n_contacts
+        at = 0
+        while at < m:
+            use = min(rows - filled, m - at)
             if wanted is None or index in wanted:
-                yield block(parts, index)
-            index += 1
-            if wanted is not None and index >= wanted.stop:
-                return
-    if have and (wanted is None or index in wanted):
-        yield block(take(have), index)
+                sl = slice(at, at + use)
+                piece = Block(index, chunk.ci[sl], chunk.cj[sl], chunk.cpoint[sl],
+                              chunk.cforce[sl], None if chunk.normal is None else chunk.normal[sl])
+                yield index, piece, filled + use == rows
+            at += use
+            filled += use
+            if filled == rows:
+                index, filled = index + 1, 0
+                if wanted is not None and index >= wanted.stop:
+                    return
+    if filled and (wanted is None or index in wanted):
+        yield index, None, True
 
 
 class Tree:

@@ -343,9 +343,8 @@ def cmd_grid(args):
             snap = reader.stream(chunk_rows=args.chunk or 1_000_000)
     else:
         snap = _load(args)
-    field = sg.grid_stress(snap, args.formula, shape, bounds=bounds, comm=comm)
-    whole = sg.stress(snap, args.formula, region=sg.Box(field.grid.lo, field.grid.hi),
-                      comm=comm)
+    field = sg.grid_stress(snap, args.formula, shape, bounds=bounds, comm=comm, whole=True)
+    whole = field.whole
     if comm is not None and comm.Get_rank() != 0:
         return                      # every rank has the field; rank 0 writes and reports
     if out is not None:

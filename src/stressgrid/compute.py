@@ -153,7 +153,7 @@ def _grid(snap, shape, bounds):
 
 
 def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
-                kinetic=False, comm=None):
+                kinetic=False, comm=None, whole=False):
     """Stress in every cell of a grid.
 
     Parameters
@@ -169,6 +169,10 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
         Split one frame's contacts over the ranks (``mpiexec -n P``): each sums its share of the
         contact blocks, and every rank gets the whole field, bitwise the same whatever P (see
         :func:`stressgrid.partial_sums`).
+    whole : bool
+        Also the stress of the grid's box as one region, from the same pass over the contacts
+        (one read of a stream): each field's ``whole`` attribute, a (3, 3) array. The additive
+        formulas give the volume-weighted mean of the cells (``field.total()``) to round-off.
 
     Examples
     --------
@@ -184,13 +188,15 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
     base = _check_snapshot(snap)
     names = resolve_formulas(formula)
     grid = _grid(base, shape, bounds)
-    ps = partial_sums(snap, grid, origin=origin, formulas=names, kinematics=kinematics,
-                      kinetic=kinetic, comm=comm)
+    targets = [grid, Box(grid.lo, grid.hi)] if whole else [grid]
+    ps, *box = partial_sums(snap, targets, origin=origin, formulas=names,
+                            kinematics=kinematics, kinetic=kinetic, comm=comm)
     if ps.scalars[:, K.C_COUNT].sum() == 0:
         raise InputError(f"grid bounds {_span(grid.lo, grid.hi)}: no particle is inside")
     fields = {n: StressField(ps, n, kinetic=kinetic) for n in names}
     for n, f in fields.items():
         _finite(f.sigma, n)
+        f.whole = _finite(box[0].sigma(n)[0], n) if whole else None
     if isinstance(formula, str) and formula != "all":
         return fields[names[0]]
     return fields

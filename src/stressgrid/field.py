@@ -39,10 +39,13 @@ class StressField:
         The kinetic term, when asked for.
     sums : PartialSums
         What the field was computed from.
+    whole : (3, 3) array or None
+        The stress of the grid's box as one region, when ``grid_stress(..., whole=True)``.
     """
 
     def __init__(self, sums, formula, kinetic=False):
         self.sums = sums
+        self.whole = None
         self.grid = sums.target
         self.formula = formula
         shp = tuple(sums.shape)

@@ -17,11 +17,20 @@ _EMPTY_V = np.zeros((0, 3))
 
 
 def force_leaf(n, block, x, period):
-    """One block's per-particle force, torque and contact-count sums, from zero."""
-    F, tau, count = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64)
+    """A block's per-particle force, torque and contact-count sums, from zero (zeros for
+    ``block=None``)."""
+    leaf = [np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64)]
+    if block is not None:
+        add_forces(leaf, block, x, period)
+    return leaf
+
+
+def add_forces(leaf, block, x, period):
+    """Add a piece of a block's contacts into its per-particle sums (in row order, so pieces
+    give bitwise the sums of the whole block)."""
+    F, tau, count = leaf
     _kernels.force_torque_into(F, tau, count, block.ci, block.cj, block.cpoint, block.cforce,
                                _EMPTY_I, _EMPTY_V, _EMPTY_V, x, period)
-    return [F, tau, count]
 
 
 def finish_force_sums(total, snap):

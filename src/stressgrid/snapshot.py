@@ -6,6 +6,7 @@ made read-only once the snapshot is built.
 
 from __future__ import annotations
 
+import functools
 from types import MappingProxyType
 from typing import Mapping
 
@@ -432,10 +433,13 @@ class Snapshot:
     def n_wall_contacts(self) -> int:
         return len(self.wi)
 
-    @property
+    @functools.cached_property
     def bounding_radius(self) -> np.ndarray:
-        """Radius of each particle's bounding sphere (its largest semi-axis), (n,)."""
-        return self.semi.max(axis=1)
+        """Radius of each particle's bounding sphere (its largest semi-axis), (n,); made once
+        and shared by :meth:`with_contacts` copies (the chunks of a stream)."""
+        out = np.ascontiguousarray(self.semi.max(axis=1))
+        out.flags.writeable = False
+        return out
 
     @property
     def half_extent(self) -> np.ndarray:

@@ -25,11 +25,11 @@ import numpy as np
 
 from . import _kernels as K
 from . import blocks as blocks_module
-from .blocks import Block, Tree, reduce_tree, share, snapshot_blocks, n_blocks
+from .blocks import Block, Tree, concat, n_blocks, reduce_tree, share, snapshot_blocks
 from .errors import ArgumentTypeError, InputError
 from .formulas import NEEDS, code, resolve_formulas
 from .geometry import Box, Grid, Region, _vec3, show, wrap_into
-from .kinematics import finish_force_sums, force_leaf
+from .kinematics import add_forces, finish_force_sums, force_leaf
 from .kinematics import kinematics as _kinematics
 from .stream import FrameStream
 
@@ -71,31 +71,68 @@ def _morton(snap):
     return snap._cache["morton"]
 
 
-def _prepared(block, snap):
-    """``(reordered, block, original)``: a block whose contacts jump about memory (shuffled rows or ids,
-    as in YADE and MercuryDPM interaction lists, LAMMPS after atom sorting, concatenated
-    per-processor files) is put in the Morton order of its particles, with its particle rows
-    renumbered to Morton ranks; then every contact side's reads and writes fall near the one
-    before, and the block sums as fast as a lattice-ordered one. The choice and the order
-    depend only on the block and the particles, so every path makes the same."""
-    if len(block) < SORT_MIN_ROWS or K.scattered(snap.x, block.ci, 4096, _FAR,
-                                                         FAR_SPACINGS) <= 0.5:
-        return False, block, block
+def _reorder_wanted(snap, head):
+    """Whether a block is reordered, judged on its first ``SORT_MIN_ROWS`` particle rows
+    ``head`` (all of them when the block is shorter), so a stream decides as soon as it has
+    read them."""
+    return (len(head) >= SORT_MIN_ROWS
+            and K.scattered(snap.x, head, 4096, _FAR, FAR_SPACINGS) > 0.5)
+
+
+def _reorder(block, snap):
+    """A block whose contacts jump about memory (shuffled rows or ids, as in YADE and
+    MercuryDPM interaction lists, LAMMPS after atom sorting, concatenated per-processor files)
+    put in the Morton order of its particles, its particle rows renumbered to Morton ranks:
+    every contact side's reads and writes then fall near the one before, and the block sums as
+    fast as a lattice-ordered one. The order depends only on the block and the particles, so
+    every path makes the same."""
     _, rank = _morton(snap)
     use_normal = block.normal is not None
     ci, cj, cp, cf, nn = K.spatial_contacts(rank, block.ci, block.cj, block.cpoint,
                                             block.cforce,
                                             block.normal if use_normal else _EMPTY_V,
                                             use_normal)
-    return True, Block(block.index, ci, cj, cp, cf, nn if use_normal else None), block
+    return Block(block.index, ci, cj, cp, cf, nn if use_normal else None)
+
+
+def _prepared_pieces(pieces, snap):
+    """``(index, reordered, piece, original, done)`` from ``(index, piece, done)``: once a
+    block's first ``SORT_MIN_ROWS`` rows show it in good order, its pieces pass on as they come
+    (memory: one piece); a scattered block is gathered whole and reordered."""
+    current, pending, have, decided = None, [], 0, None
+    for index, piece, done in pieces:
+        if index != current:
+            current, pending, have, decided = index, [], 0, None
+        if piece is not None and len(piece):
+            pending.append(piece)
+            have += len(piece)
+        if decided is None and (have >= SORT_MIN_ROWS or done):
+            head = (np.concatenate([p.ci for p in pending])[:SORT_MIN_ROWS] if pending
+                    else _EMPTY_I)
+            decided = _reorder_wanted(snap, head)
+        if decided is False:
+            for k, p in enumerate(pending):
+                yield index, False, p, p, done and k == len(pending) - 1
+            if done and not pending:
+                yield index, False, None, None, True
+            pending = []
+        elif decided and done:
+            block = concat(pending)
+            yield index, True, _reorder(block, snap), block, True
 
 
 def _whole_blocks(snap):
     """A whole Snapshot's prepared blocks, made once and kept with it (every formula, grid and
     sweep shape reuses them)."""
-    key = ("blocks", blocks_module.BLOCK_ROWS)
+    key = ("blocks", blocks_module.BLOCK_ROWS, SORT_MIN_ROWS, FAR_SPACINGS)
     if key not in snap._cache:
-        snap._cache[key] = [_prepared(b, snap) for b in snapshot_blocks(snap)]
+        out = []
+        for b in snapshot_blocks(snap):
+            if _reorder_wanted(snap, b.ci[:SORT_MIN_ROWS]):
+                out.append((b.index, True, _reorder(b, snap), b, True))
+            else:
+                out.append((b.index, False, b, b, True))
+        snap._cache[key] = out
     return snap._cache[key]
 
 
@@ -125,27 +162,41 @@ class _Space:
         return self._morton
 
 
-def _contact_pass(prepared, snap, space, ps, need_sides, need_forces, comm=None):
-    """Sum the contact sides of the (reordered?, block) pairs into ``ps.buffer`` and, with
-    ``need_forces``, the per-particle force sums, each block from zero and the blocks in the
-    fixed tree of :mod:`stressgrid.blocks` (merged over ``comm``'s ranks when given); then the
-    wall contacts. Returns the force sums, or None."""
-    sides_tree, force_tree = Tree(), Tree()
+def _contact_pass(prepared, snap, sinks, need_sides, need_forces, comm=None):
+    """One pass over the prepared pieces: the contact sides into each ``(space, ps)`` of
+    ``sinks`` (one per target) and, with ``need_forces``, the per-particle force sums; each
+    block from zero and the blocks in the fixed tree of :mod:`stressgrid.blocks` (merged over
+    ``comm``'s ranks when given); then the wall contacts. Returns the force sums, or None."""
+    trees = [Tree() for _ in sinks]
+    force_tree = Tree()
     error = None
+    leaves = None
     try:
-        for reordered, block, original in prepared:
-            if need_sides:
-                # the first block goes into the (zero) buffer itself, the others into new ones
-                out = ps.buffer if not sides_tree.nodes else np.zeros_like(ps.buffer)
-                pcell, owned, x = space.arrays(reordered)
+        for index, reordered, block, original, done in prepared:
+            if leaves is None:
+                # the first block goes into the (zero) buffers themselves, the others into
+                # new ones
+                first = not force_tree.nodes and not any(t.nodes for t in trees)
+                leaves = ([(ps.buffer if first else np.zeros_like(ps.buffer))
+                           for _, ps in sinks] if need_sides else None,
+                          force_leaf(snap.n_particles, None, snap.x, snap.period)
+                          if need_forces else None)
+            if block is not None and need_sides:
                 use_normal = block.normal is not None
-                sides(pcell, owned, x, block.ci, block.cj, block.cpoint, block.cforce,
-                      block.normal if use_normal else _EMPTY_V, use_normal, _EMPTY_I,
-                      _EMPTY_V, _EMPTY_V, ps.origin, snap.period, out)
-                sides_tree.add(block.index, [out])
-            if need_forces:
-                force_tree.add(block.index, force_leaf(snap.n_particles, original, snap.x,
-                                                       snap.period))
+                for (space, ps), leaf in zip(sinks, leaves[0]):
+                    pcell, owned, x = space.arrays(reordered)
+                    sides(pcell, owned, x, block.ci, block.cj, block.cpoint, block.cforce,
+                          block.normal if use_normal else _EMPTY_V, use_normal, _EMPTY_I,
+                          _EMPTY_V, _EMPTY_V, ps.origin, snap.period, leaf)
+            if original is not None and need_forces:
+                add_forces(leaves[1], original, snap.x, snap.period)
+            if done:
+                if need_sides:
+                    for tree, leaf in zip(trees, leaves[0]):
+                        tree.add(index, [leaf])
+                if need_forces:
+                    force_tree.add(index, leaves[1])
+                leaves = None
     except InputError as exc:
         if comm is None:
             raise
@@ -159,16 +210,18 @@ def _contact_pass(prepared, snap, space, ps, need_sides, need_forces, comm=None)
         errors = [e for e in comm.allgather(error) if e is not None]
         if errors:
             raise InputError(errors[0])
-        sides_total = reduce_tree(sides_tree, comm) if need_sides else None
+        totals = [reduce_tree(t, comm) for t in trees] if need_sides else []
         force_total = reduce_tree(force_tree, comm) if need_forces else None
     else:
-        sides_total, force_total = sides_tree.total(), force_tree.total()
-    if sides_total is not None:
-        ps.buffer = sides_total[0]
+        totals = [t.total() for t in trees]
+        force_total = force_tree.total()
     if need_sides:
-        pcell, owned, x = space.plain
-        sides(pcell, owned, x, _EMPTY_I, _EMPTY_I, _EMPTY_V, _EMPTY_V, _EMPTY_V, False,
-              snap.wi, snap.wpoint, snap.wforce, ps.origin, snap.period, ps.buffer)
+        for (space, ps), total in zip(sinks, totals):
+            if total is not None:
+                ps.buffer = total[0]
+            pcell, owned, x = space.plain
+            sides(pcell, owned, x, _EMPTY_I, _EMPTY_I, _EMPTY_V, _EMPTY_V, _EMPTY_V, False,
+                  snap.wi, snap.wpoint, snap.wforce, ps.origin, snap.period, ps.buffer)
     if need_forces:
         return finish_force_sums(force_total, snap)
     return None
@@ -302,8 +355,10 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
 
     Parameters
     ----------
-    snap : Snapshot
-    target : Grid, Box or Region
+    snap : Snapshot or FrameStream
+    target : Grid, Box or Region, or a list of them
+        With a list, one pass over the contacts (one read of a stream) fills the sums of
+        every target, returned as a list in the same order.
     origin : 3 floats
         The origin o of Drescher's and De Saxcé's formulas.
     formulas : "all" or names
@@ -332,8 +387,10 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
         stream, snap = snap, snap.base
     if not isinstance(snap, Snapshot):
         raise ArgumentTypeError(f"snap: got {show(snap)}, expected a stressgrid.Snapshot")
-    if not isinstance(target, (Grid, Box, Region)):
-        raise ArgumentTypeError(f"target: got {show(target)}, expected a Grid, Box or Region")
+    if not isinstance(target, (Grid, Box, Region, list, tuple)) or (
+            isinstance(target, (list, tuple)) and not target):
+        raise ArgumentTypeError(f"target: got {show(target)}, expected a Grid, Box or Region "
+                                f"(or a list of them)")
     if not isinstance(kinematics, str) or kinematics not in ("auto", "data", "derived"):
         raise InputError(f"kinematics: got {show(kinematics)}, expected 'auto', 'data' or "
                          f"'derived'")
@@ -343,34 +400,40 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
         terms.update(NEEDS[n])
     if kinetic:
         terms.add("kin")
-    ps = PartialSums(target, origin, snap.gravity, terms)
-    pcell = cell_membership(snap, target)
+    many = isinstance(target, (list, tuple))
+    targets = list(target) if many else [target]
+    for t in targets:
+        if not isinstance(t, (Grid, Box, Region)):
+            raise ArgumentTypeError(f"target: got {show(t)}, expected a Grid, Box or Region")
     if owned is None:
         owned = np.ones(snap.n_particles, dtype=np.bool_)
     else:
         owned = np.asarray(owned, dtype=np.bool_)
         if owned.shape != (snap.n_particles,):
             raise InputError(f"owned: got shape {owned.shape}, expected ({snap.n_particles},)")
-    x = _positions(snap, target)
-    space = _Space(snap, target, pcell, owned, x)
+    sinks = []
+    for t in targets:
+        x = _positions(snap, t)
+        sinks.append((_Space(snap, t, _cells(t, x), owned, x),
+                      PartialSums(t, origin, snap.gravity, terms)))
     split = comm is not None and comm.Get_size() > 1
     if stream is not None or split:
         # blocks read (or taken) one after another, or this rank's share of them; the force
         # sums of derived kinematics are made on the way, in the same order as contact_sums
         if stream is not None:
-            source = stream.blocks(comm if split else None)
+            source = stream.pieces(comm if split else None)
         else:
-            source = snapshot_blocks(snap, share(n_blocks(snap.n_contacts), comm.Get_rank(),
-                                                 comm.Get_size()))
+            source = ((b.index, b, True) for b in snapshot_blocks(
+                snap, share(n_blocks(snap.n_contacts), comm.Get_rank(), comm.Get_size())))
         need = particle_terms and bool({"acc", "rot"} & terms)
-        forces = _contact_pass((_prepared(b, snap) for b in source), snap, space, ps,
-                               contact_terms, need, comm if split else None)
+        forces = _contact_pass(_prepared_pieces(source, snap), snap, sinks, contact_terms,
+                               need, comm if split else None)
         if forces is not None:
             if stream is not None:
                 snap = snap.with_contacts(None, keep_walls=True)
             snap._cache.setdefault("contact_sums", forces)   # what the whole frame's would be
     elif contact_terms:
-        _contact_pass(_whole_blocks(snap), snap, space, ps, True, False)
+        _contact_pass(_whole_blocks(snap), snap, sinks, True, False)
     if particle_terms:
         need_acc = "acc" in terms
         need_rot = "rot" in terms
@@ -379,8 +442,11 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
         if need_acc or need_rot:
             a, dw, _ = _kinematics(snap, kinematics)
         chi = snap.chi if need_rot else np.zeros((0, 3, 3))
-        K.accumulate_particles(pcell, owned, x, snap.mass, snap.volume_p, snap.v,
-                               "kin" in terms, a if need_acc else empty, need_acc, snap.w,
-                               dw if need_rot else empty, chi, need_rot, snap.gravity,
-                               ps.origin, ps.buffer)
-    return ps
+        for space, ps in sinks:
+            pcell, owned_, x = space.plain
+            K.accumulate_particles(pcell, owned_, x, snap.mass, snap.volume_p, snap.v,
+                                   "kin" in terms, a if need_acc else empty, need_acc, snap.w,
+                                   dw if need_rot else empty, chi, need_rot, snap.gravity,
+                                   ps.origin, ps.buffer)
+    out = [ps for _, ps in sinks]
+    return out if many else out[0]

@@ -14,6 +14,7 @@ radius``.
 from __future__ import annotations
 
 import re
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -250,20 +251,44 @@ def sphere_contact_points(x, radius, ri, rj, branch_ij, dist=None):
     return c, n, overlap
 
 
-def match_rows(ids, wanted, path, what, line=None):
-    """Row of each wanted id in ``ids`` (a ReadError names the first unknown one)."""
+_ID_INDEX = {}          # one entry: the id array of the frame being read -> its sort
+
+
+def _id_index(ids):
+    """``(order, sorted_ids)`` of an atoms frame's ids, kept while that array lives, so the
+    chunks of a streamed frame do not sort the ids again."""
+    hit = _ID_INDEX.get(id(ids))
+    if hit is not None and hit[0]() is ids:
+        return hit[1], hit[2]
+    order = np.argsort(ids, kind="stable")
+    _ID_INDEX.clear()
+    _ID_INDEX[id(ids)] = (weakref.ref(ids), order, ids[order])
+    return order, ids[order]
+
+
+def match_rows(ids, wanted, path, what, line=None, first_line=None):
+    """Row of each wanted id in ``ids`` (unique; a ReadError names the first unknown one, at
+    ``line``, or at line ``first_line + row`` when the rows start there)."""
     if len(ids) == 0 and len(wanted):
         raise ReadError(path, f"{what} rows name atoms, but the atoms frame has none",
                         line=line, expected="atom ids present in the atoms dump of the same "
                                             "timestep")
-    order = np.argsort(ids, kind="stable")
-    pos = np.searchsorted(ids[order], wanted)
-    pos = np.minimum(pos, len(ids) - 1)
-    ok = ids[order][pos] == wanted
+    if len(wanted) == 0:
+        return np.zeros(0, np.int64)
+    order, srt = _id_index(ids)
+    if srt[-1] - srt[0] == len(srt) - 1:
+        # contiguous ids (1..n in some order): a row is an offset, no search
+        pos = wanted - srt[0]
+        ok = (pos >= 0) & (pos < len(srt))
+        pos = np.where(ok, pos, 0)
+    else:
+        pos = np.minimum(np.searchsorted(srt, wanted), len(ids) - 1)
+        ok = srt[pos] == wanted
     if not np.all(ok):
         r = int(np.flatnonzero(~ok)[0])
         raise ReadError(path, f"{what} row {r + 1} names atom {int(wanted[r])}, which is not in "
-                              f"the atoms frame", line=line,
+                              f"the atoms frame",
+                        line=line if first_line is None else first_line + r,
                         expected="atom ids present in the atoms dump of the same timestep")
     return order[pos]
 

@@ -176,14 +176,7 @@ def _first_data_line(dump, k):
 
 
 def _rows_of(ids, wanted, path, what, first_line):
-    bad = np.flatnonzero(~np.isin(wanted, ids))
-    if bad.size:
-        r = int(bad[0])
-        raise ReadError(path, f"{what} row {r + 1} names atom {int(wanted[r])}, which is not in "
-                              f"the atoms frame", line=None if first_line is None else
-                        first_line + r, expected="atom ids present in the atoms dump of the "
-                                                 "same timestep")
-    return match_rows(ids, wanted, path, what)
+    return match_rows(ids, wanted, path, what, first_line=first_line)
 
 
 def _int_column(values, path, name, names, first_line):
