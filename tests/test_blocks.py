@@ -279,4 +279,7 @@ def test_one_pass_gives_the_field_and_its_whole_region(tmp_path):
         assert field.whole.tobytes() == sg.stress(stream, "weber", region=box).tobytes()
         assert stream.chunks_read == 2 * read_once           # stress read it again
     many = sg.partial_sums(snap, [sg.Grid(box.lo, box.hi, (2, 2, 2)), box])
-    assert np.allclose(many[0].buffer.sum(axis=0), many[1].buffer[0], rtol=1e-12, atol=1e-15)
+    cells = many[0].sigma("bagi") * many[0].cell_volume[:, None, None]
+    assert np.allclose(cells.sum(axis=0), many[1].sigma("bagi")[0] * box.volume, rtol=1e-12,
+                       atol=1e-18)
+    assert many[0].scalars[:, 0].sum() == many[1].scalars[0, 0] == snap.n_particles
