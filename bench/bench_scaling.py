@@ -1,5 +1,7 @@
 """Benchmark: grid_stress (Bagi) throughput against the number of contacts, in lattice order and
-shuffled, on 1 and 2 threads, and the peak memory; a figure and a table.
+shuffled, on 1 and 2 threads, and the peak memory; a figure and a table. The throughput is the
+best of three calls on one snapshot; the first call (which reorders a shuffled frame once for
+all later calls) is reported beside it.
 
 Run by hand:  .venv/bin/python bench/bench_scaling.py [--sides 20,40,70,100,140]
 Each size runs in a fresh process per thread count (NUMBA_NUM_THREADS is fixed at start-up).
@@ -30,12 +32,13 @@ if order == "shuffled":
     p, c, w = shuffle(p, c, w)
 snap = sg.Snapshot(p, c, w)
 shape = (max(1, side // 2),) * 3
+t = time.perf_counter(); sg.grid_stress(snap, "bagi", shape); first = time.perf_counter() - t
 times = []
 for _ in range(3):
     t = time.perf_counter(); sg.grid_stress(snap, "bagi", shape); times.append(time.perf_counter() - t)
 tracemalloc.start(); sg.grid_stress(snap, "bagi", shape); _, peak = tracemalloc.get_traced_memory()
 print(json.dumps({"side": side, "order": order, "contacts": snap.n_contacts,
-                  "seconds": min(times), "peak_mib": peak / 2**20, "input_mib": nbytes / 2**20,
+                  "seconds": min(times), "first_seconds": first, "peak_mib": peak / 2**20, "input_mib": nbytes / 2**20,
                   "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 """
 
@@ -54,6 +57,7 @@ def main():
                 r = json.loads(out.stdout.decode().strip().splitlines()[-1])
                 r["threads"] = threads
                 r["mcontacts_per_s"] = r["contacts"] / r["seconds"] / 1e6
+                r["first_mcontacts_per_s"] = r["contacts"] / r["first_seconds"] / 1e6
                 rows.append(r)
                 print(f"{r['contacts']:>11,} contacts  {order:8}  {threads} thread(s)  "
                       f"{r['mcontacts_per_s']:6.1f} M contacts/s  peak {r['peak_mib']:7.1f} MiB "
@@ -75,6 +79,9 @@ def main():
         marker = "o" if order == "lattice" else "s"
         a1.plot(sub["contacts"], sub["mcontacts_per_s"], style, marker=marker,
                 label=f"{order}, {threads} thread{'s' if threads > 1 else ''}")
+        if order == "shuffled" and threads == 1:
+            a1.plot(sub["contacts"], sub["first_mcontacts_per_s"], ":", marker="x", color="0.4",
+                    label="shuffled, 1 thread, first call (with the one-off reordering)")
     a1.set_xscale("log")
     a1.set_xlabel("contacts")
     a1.set_ylabel("grid_stress Bagi [M contacts/s]")

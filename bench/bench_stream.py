@@ -15,7 +15,7 @@ CSV fields are byte-identical.
 from __future__ import annotations
 
 import argparse
-import resource
+import os
 import subprocess
 import sys
 import time
@@ -61,15 +61,21 @@ def write_dumps(d: Path, side: int, shuffled: bool = False):
     return atoms, pairs
 
 
-def run(cmd):
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+_WRAP = ("import resource, subprocess, sys; r = subprocess.run(sys.argv[1:]); "
+         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, file=sys.stderr); "
+         "sys.exit(r.returncode)")
+
+
+def run(cmd, env=None):
+    """Wall time and peak resident memory (MiB) of a command, in its own wrapper process so
+    each run's peak is its own (for mpiexec: the largest of its processes)."""
     t = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True)
+    r = subprocess.run([sys.executable, "-c", _WRAP, *cmd], capture_output=True, env=env)
     wall = time.perf_counter() - t
     if r.returncode != 0:
         raise SystemExit(r.stderr.decode())
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    return wall, max(peak, before) / 1024
+    peak = int(r.stderr.decode().strip().splitlines()[-1])
+    return wall, peak / 1024
 
 
 def main():
@@ -79,23 +85,30 @@ def main():
     ap.add_argument("--dir", default="/tmp/sg_bench_stream")
     ap.add_argument("--shuffle", action="store_true")
     ap.add_argument("--ranks", type=int, default=0, help="also under mpiexec -n RANKS")
+    ap.add_argument("--block-rows", type=int, default=0,
+                    help="STRESSGRID_BLOCK_ROWS for every run (a frame is split over at most "
+                         "as many ranks as it has blocks)")
     args = ap.parse_args()
+    env = dict(os.environ)
+    if args.block_rows:
+        env["STRESSGRID_BLOCK_ROWS"] = str(args.block_rows)
     d = Path(args.dir)
     d.mkdir(parents=True, exist_ok=True)
     atoms, pairs = write_dumps(d, args.side, args.shuffle)
     mb = (atoms.stat().st_size + pairs.stat().st_size) / 1e6
-    print(f"{args.side ** 3:,} atoms; dumps {mb:.0f} MB (contacts {pairs.stat().st_size / 1e6:.0f} "
-          f"MB)")
+    print(f"{args.side ** 3:,} atoms{' (shuffled)' if args.shuffle else ''}; dumps {mb:.0f} MB "
+          f"(contacts {pairs.stat().st_size / 1e6:.0f} MB); block rows "
+          f"{args.block_rows or 'default'}")
     base = [EXE, "grid", str(atoms), str(pairs), "--shape", "20x20x20", "--force"]
-    # the streamed run first: RUSAGE_CHILDREN's maximum only grows
-    t_s, m_s = run(base + ["--chunk", str(args.chunk), "-o", str(d / "streamed.csv")])
+    t_s, m_s = run(base + ["--chunk", str(args.chunk), "-o", str(d / "streamed.csv")], env)
     print(f"--chunk {args.chunk}: {t_s:.2f} s, peak {m_s:.0f} MiB")
-    t_w, m_w = run(base + ["-o", str(d / "whole.csv")])
+    t_w, m_w = run(base + ["-o", str(d / "whole.csv")], env)
     print(f"whole frame: {t_w:.2f} s, peak {m_w:.0f} MiB")
     same = (d / "streamed.csv").read_bytes() == (d / "whole.csv").read_bytes()
     if args.ranks:
         mpiexec = str(Path(sys.executable).with_name("mpiexec"))
-        t_m, m_m = run([mpiexec, "-n", str(args.ranks)] + base + ["-o", str(d / "ranks.csv")])
+        t_m, m_m = run([mpiexec, "-n", str(args.ranks)] + base + ["-o", str(d / "ranks.csv")],
+                       env)
         print(f"mpiexec -n {args.ranks}: {t_m:.2f} s, peak {m_m:.0f} MiB")
         same = same and (d / "ranks.csv").read_bytes() == (d / "whole.csv").read_bytes()
     print(f"fields identical: {same}")
