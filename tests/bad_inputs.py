@@ -4,7 +4,7 @@ types or feeds breaks stressgrid, and nothing they have is lost).
 :func:`build` writes every bad file under a directory and returns the cases: the command line,
 the exit code it must give and a fragment its one-line message must hold. Most files are made by
 mutating the valid fixtures of each reader in the same few ways (empty, truncated inside a row, a
-row with a field missing, a word where a number belongs, NaN, binary garbage, gzip, a run of
+row with a field missing, a word where a number belongs, NaN, binary garbage, a truncated gzip, a run of
 flipped bytes), so every reader meets every kind of damage; the rest are the specific traps found
 by trying the tools as a new user would.
 
@@ -131,7 +131,8 @@ def _mutations(text: str):
     out["nan"] = ("\n".join(lines[:k] + [sep.join(nan)] + lines[k + 1:]) + "\n").encode()
     rng = np.random.default_rng(7)
     out["binary"] = bytes(rng.integers(0, 256, 4096, dtype=np.uint8))
-    out["gzip"] = gzip.compress(text.encode(), mtime=0)
+    whole = gzip.compress(text.encode(), mtime=0)
+    out["gzip"] = whole[: len(whole) // 2]           # a gzip stream cut in half
     raw = bytearray(text.encode())
     mid = len(raw) // 2
     raw[mid:mid + 64] = bytes(rng.integers(128, 256, 64, dtype=np.uint8))

@@ -11,15 +11,31 @@ class StressgridError(Exception):
     """Base class of stressgrid's own errors."""
 
 
+#: temporary files standing for a user's file (a decompressed dump): the name said in messages
+DISPLAY_NAMES = {}
+
+
+def display_name(path) -> str:
+    """The name of ``path`` to show a user (the compressed file for its decompressed copy)."""
+    return DISPLAY_NAMES.get(str(path), str(path))
+
+
 class InputError(StressgridError, ValueError):
     """Input data (a table, a file, an argument) is not what stressgrid expects."""
+
+    def __str__(self):
+        text = super().__str__()
+        for tmp, shown in DISPLAY_NAMES.items():
+            if tmp in text:
+                text = text.replace(tmp, shown)
+        return text
 
 
 class ReadError(InputError):
     """A file could not be read; names the file and, where known, the line and column."""
 
     def __init__(self, path, message, line=None, column=None, expected=None):
-        self.path = str(path)
+        self.path = display_name(path)
         self.line = line
         self.column = column
         self.expected = expected

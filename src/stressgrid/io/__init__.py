@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from . import hdf5, lammps, liggghts, mercury, paraellip3d, table, yade  # noqa: F401  (registers the built-in formats)
-from ._common import refuse_compressed
+from ._compressed import plain_path
 from ._registry import register_reader, registry, resolve
 from .base import Frames, Reader
 from .hdf5 import FrameWriter
@@ -53,7 +53,7 @@ def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # 
         raise InputError(f"{p}: no such file")
     if p.is_dir():
         raise InputError(f"{p}: is a directory, expected a file")
-    refuse_compressed(p)
+    p = plain_path(p)           # a .gz/.bz2/.xz/.zst file: its decompressed copy
     infer = {k: options.pop(k) for k in ("planes", "box", "faces", "tolerance") if k in options}
     if infer and walls != "infer":
         raise InputError(f"{', '.join(infer)}: only used with walls='infer'")

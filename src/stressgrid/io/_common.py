@@ -34,22 +34,3 @@ def unique_ids(ids, path, what="atom"):
     return ids
 
 
-#: magic bytes of compressed files, and the command that decompresses each
-COMPRESSED = ((b"\x1f\x8b", "gzip", "gunzip -k"), (b"BZh", "bzip2", "bunzip2 -k"),
-              (b"\xfd7zXZ\x00", "xz", "unxz -k"), (b"\x28\xb5\x2f\xfd", "zstd", "unzstd"))
-
-
-def refuse_compressed(path):
-    """A compressed input is named as such (not parsed as garbage)."""
-    from pathlib import Path
-
-    p = Path(path)
-    try:
-        with open(p, "rb") as fh:
-            head = fh.read(8)
-    except OSError:
-        return
-    for magic, name, command in COMPRESSED:
-        if head.startswith(magic):
-            raise ReadError(p, f"is {name}-compressed, which stressgrid does not read directly",
-                            expected=f"the decompressed file ({command} {p.name})")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..stream import FrameStream
-from ._common import refuse_compressed
+from ._compressed import plain_path
 
 __all__ = ["Reader", "Frames", "FrameStream"]
 
@@ -86,10 +86,14 @@ class Reader:
         if options:
             raise InputError(unknown_options_message(type(self), options))
         for f in (self.path, self.contacts_path, self.walls_path):
-            if f is not None:
-                if f.is_dir():
-                    raise InputError(f"{f}: is a directory, expected a file")
-                refuse_compressed(f)
+            if f is not None and f.is_dir():
+                raise InputError(f"{f}: is a directory, expected a file")
+        # compressed files (.gz, .bz2, .xz, .zst) are read through a decompressed copy
+        self.path = plain_path(self.path)
+        if self.contacts_path is not None:
+            self.contacts_path = plain_path(self.contacts_path)
+        if self.walls_path is not None:
+            self.walls_path = plain_path(self.walls_path)
         self.options = options
         self._n = None
         self.infer_walls = None     # set by stressgrid.open for walls="infer": planes/box/faces

@@ -18,7 +18,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from ..errors import ArgumentTypeError, InputError, ReadError
+from ..errors import ArgumentTypeError, InputError, ReadError, display_name
 from ..geometry import show
 from ..output.files import check_target, publish, temporary_name
 from ..snapshot import Snapshot
@@ -228,7 +228,7 @@ class H5Reader(Reader):
                     written_from = {}
                 meta = {"periodic": tuple(bool(b) for b in _attr(self.path, g, "periodic", 3)),
                         "walls": bool(g.attrs.get("walls", False)),
-                        "source": {"format": "h5", "files": [str(self.path)], "frame": k,
+                        "source": {"format": "h5", "files": [display_name(self.path)], "frame": k,
                                    "written_from": written_from}}
                 if "domain_lo" in g.attrs:
                     meta["domain"] = (_attr(self.path, g, "domain_lo", 3),

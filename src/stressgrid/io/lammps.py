@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ReadError
+from ..errors import InputError, ReadError, display_name
 from ..snapshot import check_range
 from ..units import UNIT_STYLES, dimensions
 from . import _text
@@ -345,7 +345,7 @@ class LammpsReader(Reader):
         walls = None
         if self.wall_dump is not None:
             walls = self._walls(k, af, ids, x, radius, u)
-        meta["source"] = {"format": "lammps", "files": [str(f) for f in (
+        meta["source"] = {"format": "lammps", "files": [display_name(f) for f in (
             self.path, self.contacts_path, self.walls_path) if f is not None],
             "frame": k, "contact_points": "rebuilt from radii (spheres)",
             "units": self.units if isinstance(self.units, str) else None}

@@ -57,7 +57,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ReadError
+from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from .base import Reader
 from ._common import int_column, unique_ids
@@ -375,7 +375,7 @@ class LiggghtsReader(Reader):
         x = np.column_stack([particles[c] for c in "xyz"])
         radius = particles["radius"]
         period = np.where(meta["periodic"], meta["domain"][1] - meta["domain"][0], 0.0)
-        source = {"format": "liggghts", "files": [str(f) for f in (
+        source = {"format": "liggghts", "files": [display_name(f) for f in (
             self.path, self.contacts_path, self.walls_path) if f is not None], "frame": k,
             "units": self.units if isinstance(self.units, str) else None}
         contacts = walls = None

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ReadError
+from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from ._text import parse_block
 from .base import Reader
@@ -543,7 +543,7 @@ class MercuryReader(Reader):
         meta = {"time": self.data.times[k]}
         if np.all(hi > lo):
             meta["domain"] = (lo, hi)
-        source = {"format": "mercury", "files": [str(f) for f in (self.path, self.contacts_path)
+        source = {"format": "mercury", "files": [display_name(f) for f in (self.path, self.contacts_path)
                                                   if f is not None], "frame": k,
                   "ids": "0-based row index in the .data snapshot"}
         contacts = walls = None

@@ -55,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ReadError
+from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from ._text import parse_block
 from .base import Reader
@@ -566,7 +566,7 @@ class ParaEllip3dReader(Reader):
         part, ids, rows, rot, domain, info = self._particles()
         semi = rows[:, 2:5]
         x = rows[:, 5:8]
-        meta = {"source": {"format": "paraellip3d", "files": [str(self.path)] + [
+        meta = {"source": {"format": "paraellip3d", "files": [display_name(self.path)] + [
             str(c) for c in self.contact_paths] + ([str(self.walls_path)] if self.walls_path
                                                    else []), **info}}
         if domain is not None and np.all(domain[1] > domain[0]):

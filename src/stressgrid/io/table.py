@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ..errors import InputError, ReadError
+from ..errors import InputError, ReadError, display_name
 from ..output.files import atomic_output, check_targets
 from ..snapshot import CONTACT_COLUMNS, PARTICLE_COLUMNS, WALL_COLUMNS, Snapshot
 from ._registry import register_reader
@@ -205,7 +205,7 @@ def read(path: Path, contacts=None, walls=None, gravity=(0.0, 0.0, -9.81), mappi
     particles = _load(Path(path), "particle", mapping)
     cdf = _load(Path(contacts), "contact", mapping) if contacts is not None else None
     wdf = _load(Path(walls), "wall contact", mapping) if walls is not None else None
-    files = [str(path)] + [str(f) for f in (contacts, walls) if f is not None]
+    files = [display_name(path)] + [display_name(f) for f in (contacts, walls) if f is not None]
     meta.setdefault("source", {"format": "table", "files": files})
     try:
         return Snapshot(particles, cdf, wdf, gravity=gravity, **meta)

@@ -68,7 +68,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ReadError
+from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from ._text import parse_block
 from .base import Reader
@@ -247,7 +247,7 @@ class YadeReader(Reader):
             raise ReadError(self.path, "holds no particles (every sphere is a listed wall)",
                             expected="textExt rows of the spheres")
         x = np.column_stack([table["x"], table["y"], table["z"]])
-        meta = {"source": {"format": "yade", "files": [str(f) for f in (
+        meta = {"source": {"format": "yade", "files": [display_name(f) for f in (
             self.path, self.contacts_path, self.walls_path) if f is not None], "frame": k,
             "precision": "textExt prints %g: positions, radii and masses to 6 significant digits",
             **notes}}
