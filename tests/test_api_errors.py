@@ -20,7 +20,7 @@ CALLS = {
     "read-typo-kwarg": (lambda: sg.read(P, contacts=C, wall_piont="x"), "wall_piont"),
     "read-path-none": (lambda: sg.read(None), "path"),
     "read-path-int": (lambda: sg.read(5), "path"),
-    "read-path-list": (lambda: sg.read([P, C]), "path"),
+    "read-path-list": (lambda: sg.read([P, C]), "not files of one run"),
     "read-missing": (lambda: sg.read(BED / "nope.csv"), "no such file"),
     "read-directory": (lambda: sg.read(BED), "directory"),
     "read-format-unknown": (lambda: sg.read(P, format="xlsx"), "xlsx"),

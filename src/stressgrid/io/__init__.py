@@ -15,6 +15,7 @@ from pathlib import Path
 from ..errors import InputError
 from . import hdf5, lammps, liggghts, mercury, paraellip3d, table, yade  # noqa: F401  (registers the built-in formats)
 from ._compressed import plain_path
+from ._series import MultiFileReader, expand
 from ._registry import register_reader, registry, resolve
 from .base import Frames, Reader
 from .hdf5 import FrameWriter
@@ -43,11 +44,19 @@ def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # 
     ...     len(frames), frames[-1].n_contacts
     (1, 1224)
     """
-    if isinstance(path, (list, tuple)) or not isinstance(path, (str, PathLike)):
+    if not isinstance(path, (str, PathLike, list, tuple)):
         from ..errors import ArgumentTypeError
         from ..geometry import show
 
-        raise ArgumentTypeError(f"path: got {show(path)}, expected a file name (str or Path)")
+        raise ArgumentTypeError(f"path: got {show(path)}, expected a file name (str or Path), "
+                                f"a glob pattern or a list of files")
+    files = expand(path)
+    if len(files) > 1 or (isinstance(contacts, (list, tuple)) and len(contacts) > 1) or \
+            (isinstance(walls, (list, tuple)) and len(walls) > 1):
+        return _open_many(files, format, contacts, walls, options)
+    path = files[0]
+    contacts = _one(contacts)
+    walls = _one(walls)
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: no such file")
@@ -65,6 +74,27 @@ def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # 
     if walls == "infer":
         reader.infer_walls = infer
     return reader
+
+
+def _one(spec):
+    files = expand(spec, "contacts/walls")
+    return files[0] if isinstance(files, list) else files
+
+
+def _open_many(files, format, contacts, walls, options):
+    """One reader of a run written as many files (see :mod:`stressgrid.io._series`)."""
+    groups = {"contacts": expand(contacts, "contacts"), "walls": expand(walls, "walls")}
+    for what, other in groups.items():
+        if isinstance(other, list) and len(other) != len(files):
+            raise InputError(f"{what}: {len(other)} files for {len(files)} particle files "
+                             f"({files[0].name} .. {files[-1].name}); expected one {what} file "
+                             f"per particle file, matched in natural order")
+    readers = []
+    for k, f in enumerate(files):
+        c, w = (groups[g][k] if isinstance(groups[g], list) else groups[g]
+                for g in ("contacts", "walls"))
+        readers.append(open(f, format=format, contacts=c, walls=w, **dict(options)))
+    return MultiFileReader(readers, files)
 
 
 def read(path, format=None, contacts=None, walls=None, frame=-1, **options):

@@ -1,0 +1,65 @@
+"""A run written as one file per step is read as one reader, in natural (numeric) order."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import stressgrid as sg
+
+BED = Path(__file__).resolve().parents[1] / "data" / "lammps_bed"
+EXE = str(Path(sys.executable).with_name("stressgrid"))
+STEPS = (500, 1000, 10000)          # by name: "10000" < "1000" < "500"; by number the reverse
+
+
+@pytest.fixture
+def per_step(tmp_path):
+    """The bed's three dumps written once per step, the particles lifted by 1 mm a step."""
+    for n, step in enumerate(STEPS):
+        for kind in ("atoms", "pairs", "walls"):
+            text = (BED / f"bed.{kind}.dump").read_text()
+            text = text.replace("ITEM: TIMESTEP\n150000\n", f"ITEM: TIMESTEP\n{step}\n", 1)
+            (tmp_path / f"{kind}.{step}.dump").write_text(text)
+    return tmp_path
+
+
+def test_a_glob_of_files_is_one_run_in_numeric_order(per_step):
+    with sg.open(per_step / "atoms.*.dump", contacts=str(per_step / "pairs.*.dump"),
+                 walls=str(per_step / "walls.*.dump")) as run:
+        assert len(run) == 3
+        assert [run[k].meta["step"] for k in range(3)] == list(STEPS)
+        assert run[-1].meta["step"] == STEPS[-1]
+        one = sg.read(BED / "bed.atoms.dump", contacts=BED / "bed.pairs.dump",
+                      walls=BED / "bed.walls.dump")
+        for k in range(3):
+            assert sg.stress(run[k], "bagi").tobytes() == sg.stress(one, "bagi").tobytes()
+        field = sg.grid_stress(run.stream(1, chunk_rows=100), "bagi", (2, 2, 2))
+        assert field.sigma.tobytes() == sg.grid_stress(one, "bagi", (2, 2, 2)).sigma.tobytes()
+    listed = sg.open([per_step / f"atoms.{s}.dump" for s in reversed(STEPS)],
+                     contacts=[per_step / f"pairs.{s}.dump" for s in STEPS])
+    assert [f.meta["step"] for f in listed] == list(STEPS)
+
+
+def test_mismatched_file_lists_and_empty_patterns_are_errors(per_step):
+    with pytest.raises(sg.InputError, match="2 files for 3 particle files"):
+        sg.open(str(per_step / "atoms.*.dump"),
+                contacts=[per_step / "pairs.500.dump", per_step / "pairs.1000.dump"])
+    with pytest.raises(sg.InputError, match="no file matches"):
+        sg.open(str(per_step / "nothing.*.dump"))
+    with pytest.raises(sg.InputError, match="not files of one run"):
+        sg.open(str(per_step / "*.500.dump"))                  # atoms, pairs and walls
+
+
+def test_cli_series_over_a_quoted_pattern(per_step, tmp_path):
+    out = tmp_path / "series.csv"
+    r = subprocess.run([EXE, "series", str(per_step / "atoms.*.dump"), "--contacts",
+                        str(per_step / "pairs.*.dump"), "--walls", str(per_step / "walls.*.dump"),
+                        "--shape", "1x1x2", "-o", str(out)], capture_output=True)
+    assert r.returncode == 0, r.stderr.decode()
+    table = pd.read_csv(out)
+    assert sorted(table["step"].unique()) == list(STEPS)
+    assert list(table.drop_duplicates("frame")["step"]) == list(STEPS)
