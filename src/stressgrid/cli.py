@@ -137,6 +137,20 @@ def _formula_list(text):
     return names
 
 
+def _frame_range(text):
+    parts = text.split(":")
+    if len(parts) not in (2, 3):
+        raise argparse.ArgumentTypeError(f"{text!r} is not START:STOP[:STEP] (e.g. 0:100:10)")
+    try:
+        vals = [int(v) if v.strip() else None for v in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not START:STOP[:STEP] with whole "
+                                         f"numbers (e.g. 0:100:10)") from None
+    if len(vals) == 3 and vals[2] is not None and vals[2] < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}: STEP must be a positive whole number")
+    return slice(*vals)
+
+
 def _frame_index(reader, k):
     n = len(reader)
     if not -n <= k < n:
@@ -173,8 +187,8 @@ def _targets(args, *paths, suffixes=None):
 
 
 def _load(args):
-    return _read(args.input, format=args.format, contacts=args.contacts, walls=args.walls,
-                 **_options(args))
+    with _open_input(args) as reader:
+        return reader[_frame_index(reader, getattr(args, "frame", -1))]
 
 
 def _open_input(args):
@@ -221,8 +235,30 @@ def _options(args):
     if getattr(args, "mapping", None):
         options["mapping"] = args.mapping
         flags["mapping"] = "--mapping"
-    if flags and Path(args.input).is_file():
-        cls = resolve(Path(args.input), args.format).cls
+    if args.gravity is not None:
+        options["gravity"] = tuple(_floats(args.gravity, 3, "--gravity"))
+        flags["gravity"] = "--gravity"
+    for key, flag in (("keywords", "--keywords"), ("wall_keywords", "--wall-keywords"),
+                      ("wall_names", "--wall-names")):
+        value = getattr(args, key)
+        if value is not None:
+            words = value.split()
+            if not words:
+                raise UsageError(f"{flag}: got an empty list, expected words separated by "
+                                 f"spaces (quote them)")
+            options[key] = words
+            flags[key] = flag
+    if args.computes is not None:
+        options["computes"] = _computes(args.computes)
+        flags["computes"] = "--computes"
+    if args.cell is not None:
+        options["cell"] = tuple(_floats(args.cell, 3, "--cell"))
+        flags["cell"] = "--cell"
+    first = Path(args.input) if isinstance(args.input, (str, Path)) else None
+    if flags and first is not None and first.is_file():
+        from stressgrid.io._compressed import plain_path
+
+        cls = resolve(plain_path(first), args.format).cls
         known = accepted_options(cls)
         for key, flag in flags.items():
             if key not in known:
@@ -232,9 +268,29 @@ def _options(args):
     return options
 
 
+def _computes(text):
+    """``--computes "ID:kw1,kw2;ID2:kw"``: the keywords of each compute pair/local."""
+    out = {}
+    for part in text.split(";"):
+        part = part.strip()
+        if not part:
+            continue
+        name, sep, words = part.partition(":")
+        if not sep or not name.strip() or not words.strip():
+            raise UsageError(f"--computes: {part!r} is not ID:keyword,keyword,... (e.g. "
+                             f"--computes 'pl:fx,fy,fz,p1,p2,p3')")
+        out[name.strip()] = [w.strip() for w in words.replace(",", " ").split()]
+    if not out:
+        raise UsageError("--computes: expected ID:keyword,keyword,... (e.g. --computes "
+                         "'pl:fx,fy,fz,p1,p2,p3')")
+    return out
+
+
 def _flags_of(known):
     names = {"units": "--units", "input": "--script", "density": "--density",
-             "mapping": "--mapping"}
+             "mapping": "--mapping", "gravity": "--gravity", "keywords": "--keywords",
+             "wall_keywords": "--wall-keywords", "wall_names": "--wall-names",
+             "computes": "--computes", "cell": "--cell"}
     return ", ".join(names[k] for k in known if k in names)
 
 
@@ -456,14 +512,23 @@ def cmd_series(args):
     comm = _mpi_world()
     rank, size = (comm.Get_rank(), comm.Get_size()) if comm is not None else (0, 1)
     with reader:
-        indices = range(0, len(reader), args.every)
+        chosen = range(len(reader))
+        frames = reader
+        if args.frames is not None:
+            chosen = chosen[args.frames]
+            if not len(chosen):
+                raise UsageError(f"--frames: selects no frame of the {len(reader)}")
+            frames = reader[args.frames]
+        indices = range(0, len(chosen), args.every)
         with Progress(len(indices[rank::size]), "frames",
                       "series " if size == 1 else f"series (rank {rank} of {size}) ",
                       enabled=rank == 0) as bar:
-            table = sg.series(reader, args.formula, shape, bounds=bounds, every=args.every,
+            table = sg.series(frames, args.formula, shape, bounds=bounds, every=args.every,
                               progress=bar.update, on_field=draw, jobs=args.jobs, comm=comm)
     if table is None:           # an MPI rank other than 0: rank 0 writes
         return
+    if args.frames is not None:     # the frame numbers of the run, not of the selection
+        table["frame"] = np.asarray(chosen)[table["frame"].to_numpy()]
     if out is not None:
         write_csv(table, out, args.force)
         print(f"wrote {out}", file=sys.stderr)
@@ -496,9 +561,13 @@ def _mpi_world():
 def cmd_info(args):
     with _open_input(args) as reader:
         n = len(reader)
-        fmt = type(reader).format_name
-        snap = reader[-1]
-    print(f"format     {fmt}, {n} frame{'s' if n != 1 else ''} (showing the last)")
+        fmt = reader.format_name
+        k = _frame_index(reader, args.frame) % n
+        snap = reader[k]
+    step = snap.meta.get("step")
+    at = f"frame {k}" + (f", timestep {step}" if step is not None else "")
+    print(f"format     {fmt}, {n} frame{'s' if n != 1 else ''} (showing "
+          f"{'the last, ' if k == n - 1 else ''}{at})")
     lo, hi = snap.extent()
     ck = sg.self_checks(snap)
     src = dict(snap.meta).get("source", {})
@@ -600,6 +669,22 @@ def _input_args(p):
     p.add_argument("--density", type=_finite_float,
                    help="particle density [kg/m^3], for formats without mass")
     p.add_argument("--mapping", help="TOML column mapping for generic tables")
+    p.add_argument("--gravity", metavar="GX,GY,GZ",
+                   help="gravitational acceleration [m/s^2] (default 0,0,-9.81, or what the "
+                        "input script's fix gravity says)")
+    p.add_argument("--keywords", metavar="'KW ...'",
+                   help="LIGGGHTS: the keywords of compute pair/gran/local, in order (when no "
+                        "--script names the c_ID[k] columns), e.g. 'pos id force contactPoint'")
+    p.add_argument("--wall-keywords", dest="wall_keywords", metavar="'KW ...'",
+                   help="LIGGGHTS: the keywords of compute wall/gran/local, in order")
+    p.add_argument("--computes", metavar="ID:KW,...",
+                   help="LAMMPS: the keywords of each compute pair/local whose c_ID[k] columns "
+                        "the contact dump holds, e.g. 'pl:fx,fy,fz,p1,p2,p3' (';' between "
+                        "computes)")
+    p.add_argument("--wall-names", dest="wall_names", metavar="'NAME ...'",
+                   help="MercuryDPM: a name for each wall index, in order")
+    p.add_argument("--cell", metavar="LX,LY,LZ",
+                   help="YADE: the periodic cell's edge lengths, when the export lacks them")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
 
 
@@ -614,6 +699,8 @@ def build_parser():
 
     p = sub.add_parser("compare-formulas", help="every formula's tensor and RAI for one region")
     _input_args(p)
+    p.add_argument("--frame", type=int, default=-1,
+                   help="which frame (0 the first, -1 the last: the default)")
     p.add_argument("--region", help="x0,y0,z0,x1,y1,z1 (default: the particles' extent)")
     p.add_argument("--volume", type=_positive_volume, help="override the region volume [m^3]")
     p.add_argument("--origin", default="0,0,0", help="origin of Drescher/De Saxcé (x,y,z)")
@@ -629,6 +716,8 @@ def build_parser():
 
     p = sub.add_parser("grid", help="per-cell stress field")
     _input_args(p)
+    p.add_argument("--frame", type=int, default=-1,
+                   help="which frame (0 the first, -1 the last: the default)")
     p.add_argument("--shape", required=True, help="NXxNYxNZ")
     p.add_argument("--bounds", help="x0,y0,z0,x1,y1,z1 (default: the particles' extent)")
     p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
@@ -641,6 +730,8 @@ def build_parser():
 
     p = sub.add_parser("sweep", help="grid-resolution sweep at a probe point")
     _input_args(p)
+    p.add_argument("--frame", type=int, default=-1,
+                   help="which frame (0 the first, -1 the last: the default)")
     p.add_argument("--shapes", required=True, help="e.g. 1x1x1,3x3x3,5x5x5")
     p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
     p.add_argument("--probe", default="center", help="'center' or x,y,z")
@@ -651,6 +742,8 @@ def build_parser():
 
     p = sub.add_parser("plot", help="a slice of one stress component")
     _input_args(p)
+    p.add_argument("--frame", type=int, default=-1,
+                   help="which frame (0 the first, -1 the last: the default)")
     p.add_argument("--shape", required=True)
     p.add_argument("--bounds")
     p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
@@ -671,6 +764,9 @@ def build_parser():
                    help="follow (each frame's particles), fixed (the first frame's) or "
                         "x0,y0,z0,x1,y1,z1")
     p.add_argument("--every", type=_positive_int, default=1, help="use every k-th frame")
+    p.add_argument("--frames", type=_frame_range, metavar="START:STOP[:STEP]",
+                   help="the frames to use, as a Python slice (0:100:10, -20:, 5:); with "
+                        "--every, every k-th of those")
     p.add_argument("--component", default="zz", choices=COMPONENTS)
     p.add_argument("--slice", default="y", type=_slice, help="slice of the --movie images")
     p.add_argument("-o", "--output", help="series table (.csv)")
@@ -683,6 +779,8 @@ def build_parser():
 
     p = sub.add_parser("info", help="what was read, and the self-checks")
     _input_args(p)
+    p.add_argument("--frame", type=int, default=-1,
+                   help="which frame to show (0 the first, -1 the last: the default)")
     p.set_defaults(func=cmd_info)
 
     p = sub.add_parser("convert", help="to stressgrid HDF5 (all frames), VTK (.vtp particles "
