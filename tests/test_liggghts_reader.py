@@ -380,7 +380,7 @@ def test_files_swapped_or_of_the_wrong_kind(tmp_path):
         sg.read(PAIRS, format="liggghts", input=DECK)
     script = tmp_path / "in.bad"
     script.write_text("fix g all gravity v_g vector 0 0 -1\n")
-    with pytest.raises(sg.InputError, match=r"in.bad: cannot read the gravity fix"):
+    with pytest.raises(sg.InputError, match=r"in.bad, line 1: cannot read the gravity fix"):
         sg.read(ATOMS, format="liggghts", input=script)
     with pytest.raises(sg.InputError, match=r"wall_point: got 'middle'"):
         sg.read(ATOMS, format="liggghts", wall_point="middle")

@@ -24,6 +24,7 @@ from ..snapshot import check_range
 from ..units import UNIT_STYLES, dimensions
 from . import _text
 from ._common import int_column, unique_ids
+from ._script import commands, gravity as script_gravity
 from ._registry import register_reader
 from .base import Reader
 
@@ -103,28 +104,22 @@ def atoms_table(frame, path, units="si"):
     return out, meta
 
 
-_COMPUTE = re.compile(r"^\s*compute\s+(\S+)\s+\S+\s+(pair/local|property/local|pair/gran/local|"
-                      r"wall/gran/local)\s+(.*)$")
+_LOCAL_STYLES = ("pair/local", "property/local", "pair/gran/local", "wall/gran/local")
 
 
 def parse_computes(script) -> dict:
-    """``{compute ID: (style, [keywords])}`` for the local computes of a LAMMPS/LIGGGHTS input."""
+    """``{compute ID: (style, [keywords])}`` for the local computes of a LAMMPS/LIGGGHTS input
+    (``include`` files followed, ``${var}`` substituted; a compute with no keyword has an empty
+    list, which LIGGGHTS reads as its default set)."""
     out = {}
-    p = Path(script)
-    try:
-        text = p.read_text(errors="replace")
-    except OSError as exc:
-        raise InputError(f"{p}: cannot read the input script ({exc})") from None
-    for line in text.replace("&\n", " ").splitlines():
-        m = _COMPUTE.match(line.split("#")[0])
-        if m:
-            words = m.group(3).split()
+    for _, _, w in commands(script):
+        if len(w) >= 4 and w[0] == "compute" and w[3] in _LOCAL_STYLES:
             kws = []
-            for w in words:
-                if w in ("cutoff", "radius", "type"):
+            for word in w[4:]:
+                if word in ("cutoff", "radius", "type"):
                     break
-                kws.append(w)
-            out[m.group(1)] = (m.group(2), kws)
+                kws.append(word)
+            out[w[1]] = (w[3], kws)
     return out
 
 
@@ -301,7 +296,7 @@ class LammpsReader(Reader):
     """LAMMPS dumps: atoms, pair/local contacts and fix wall/gran contact arrays."""
 
     def __init__(self, path, contacts=None, walls=None, units="si", computes=None, input=None,
-                 normal_only=False, wall_point="lever_arm", gravity=(0.0, 0.0, -9.81), **options):
+                 normal_only=False, wall_point="lever_arm", gravity=None, **options):
         super().__init__(path, contacts, walls, **options)
         if wall_point not in ("lever_arm", "plane"):
             raise InputError(f"wall_point: got {wall_point!r}, expected 'lever_arm' or 'plane'")
@@ -310,6 +305,15 @@ class LammpsReader(Reader):
         self.computes = normalise_computes(computes, input)
         self.normal_only = normal_only
         self.wall_point = wall_point
+        if gravity is None:
+            # the input script's fix gravity (a script without one: a run without gravity);
+            # without a script, -z at 9.81 m/s^2
+            gravity = (0.0, 0.0, -9.81)
+            if input is not None:
+                g = script_gravity(commands(input), "gravity= (CLI --gravity)")
+                u = _dims(units)
+                scale = u["length"] / u["time"] ** 2
+                gravity = (0.0, 0.0, 0.0) if g is None else tuple(v * scale for v in g)
         self.gravity = gravity
         open_dumps(self, "contact", "wall")
 

@@ -61,6 +61,7 @@ from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from .base import Reader
 from ._common import int_column, unique_ids
+from ._script import commands, gravity as script_gravity
 from .lammps import (contact_stream, _dims, atoms_table, match_rows, open_dumps, parse_computes,
                      sphere_contact_points)
 
@@ -135,23 +136,16 @@ def column_names(keywords, wall=False, n_columns=None, where="keywords"):
 
 
 def _script_facts(script):
-    """Gravity (3-vector, script units) and mesh names of fix wall/gran, from an input script."""
+    """Gravity (3-vector, script units; a message when unreadable) and mesh names of fix
+    wall/gran, from an input script (``include`` followed, variables substituted)."""
     facts = {"gravity": None, "meshes": None, "wall_fix": False}
-    text = Path(script).read_text(errors="replace").replace("&\n", " ")
-    for line in text.splitlines():
-        w = line.split("#")[0].split()
-        if len(w) >= 4 and w[0] == "fix" and w[3] == "gravity" and "vector" in w:
-            k = w.index("vector")
-            try:
-                g = np.array([float(v) for v in w[k + 1:k + 4]])
-                with np.errstate(all="ignore"):
-                    facts["gravity"] = g / np.linalg.norm(g) * float(w[4])
-                if g.shape != (3,) or not np.all(np.isfinite(facts["gravity"])):
-                    raise ValueError
-            except (ValueError, IndexError):
-                facts["gravity"] = (f"{script}: cannot read the gravity fix {' '.join(w)!r} "
-                                    f"(expected fix ID group gravity g vector x y z, or pass "
-                                    f"gravity=)")
+    cmds = commands(script)
+    try:
+        g = script_gravity(cmds, "gravity= (CLI --gravity)")
+        facts["gravity"] = None if g is None else np.array(g)
+    except InputError as exc:
+        facts["gravity"] = str(exc)
+    for _, _, w in cmds:
         if len(w) >= 4 and w[0] == "fix" and w[3] == "wall/gran":
             facts["wall_fix"] = True
             if "meshes" in w and "n_meshes" in w:
@@ -215,6 +209,8 @@ class LiggghtsReader(Reader):
             raise InputError(facts["gravity"])
         elif facts["gravity"] is not None:
             self.gravity = tuple(facts["gravity"] * u["length"] / u["time"] ** 2)
+        elif self.script is not None:
+            self.gravity = (0.0, 0.0, 0.0)      # the run had no gravity fix
         else:
             self.gravity = (0.0, 0.0, -9.81)
         self.keywords = {"contacts": keywords, "walls": wall_keywords}
