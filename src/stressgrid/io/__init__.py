@@ -51,12 +51,9 @@ def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # 
         raise ArgumentTypeError(f"path: got {show(path)}, expected a file name (str or Path), "
                                 f"a glob pattern or a list of files")
     files = expand(path)
-    if len(files) > 1 or (isinstance(contacts, (list, tuple)) and len(contacts) > 1) or \
-            (isinstance(walls, (list, tuple)) and len(walls) > 1):
+    if len(files) > 1:          # one run written as many files
         return _open_many(files, format, contacts, walls, options)
     path = files[0]
-    contacts = _one(contacts)
-    walls = _one(walls)
     p = Path(path)
     if not p.exists():
         raise InputError(f"{p}: no such file")
@@ -76,14 +73,17 @@ def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # 
     return reader
 
 
-def _one(spec):
-    files = expand(spec, "contacts/walls")
-    return files[0] if isinstance(files, list) else files
+def _files_of(spec, what):
+    """A pattern or list of files (one per particle file), or any other value as it is."""
+    if isinstance(spec, (str, PathLike, list, tuple)) and not (isinstance(spec, str)
+                                                               and spec == "infer"):
+        return expand(spec, what)
+    return spec
 
 
 def _open_many(files, format, contacts, walls, options):
     """One reader of a run written as many files (see :mod:`stressgrid.io._series`)."""
-    groups = {"contacts": expand(contacts, "contacts"), "walls": expand(walls, "walls")}
+    groups = {"contacts": _files_of(contacts, "contacts"), "walls": _files_of(walls, "walls")}
     for what, other in groups.items():
         if isinstance(other, list) and len(other) != len(files):
             raise InputError(f"{what}: {len(other)} files for {len(files)} particle files "
