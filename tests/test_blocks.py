@@ -184,11 +184,34 @@ def test_a_stream_in_good_order_holds_pieces_and_a_scattered_one_whole_blocks(
     #                                                 block (24 rows) is too short to reorder
 
 
-def _mpi(ranks, out, pairs=P):
-    env = dict(os.environ, STRESSGRID_BLOCK_ROWS=str(ROWS), NUMBA_NUM_THREADS="1")
+def _mpi(ranks, out, pairs=P, files=(A, W), extra=(), rows=ROWS):
+    env = dict(os.environ, STRESSGRID_BLOCK_ROWS=str(rows), NUMBA_NUM_THREADS="1")
     return subprocess.run([str(MPIEXEC), "-n", str(ranks), sys.executable, "-m", "mpi4py",
-                           str(SCRIPT), str(A), str(pairs), str(W), str(out)],
-                          capture_output=True, timeout=300, env=env)
+                           str(SCRIPT), str(files[0]), str(pairs), str(files[1]), str(out),
+                           *map(str, extra)], capture_output=True, timeout=300, env=env)
+
+
+LIG = Path(__file__).resolve().parent / "data" / "liggghts"
+
+
+@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+def test_a_liggghts_dump_split_by_bytes_over_1_2_3_ranks_gives_the_same_bits(tmp_path,
+                                                                               monkeypatch):
+    monkeypatch.setattr(blocks, "BLOCK_ROWS", 50)          # 577 contacts: 12 blocks
+    monkeypatch.setattr(sums, "SORT_MIN_ROWS", 32)
+    monkeypatch.setattr(sums, "FAR_SPACINGS", 0.5)
+    kw = dict(format="liggghts", contacts=LIG / "bed.pairs.dump", walls=LIG / "bed.walls.dump",
+              input=LIG / "in.bed")
+    serial = _fields(sg.read(LIG / "bed.atoms.dump", **kw))
+    for ranks in (1, 2, 3):
+        out = tmp_path / f"lig{ranks}.npz"
+        r = _mpi(ranks, out, LIG / "bed.pairs.dump", (LIG / "bed.atoms.dump",
+                 LIG / "bed.walls.dump"), ("liggghts", LIG / "in.bed"), rows=50)
+        assert r.returncode == 0, r.stderr.decode()
+        got = np.load(out)
+        assert bool(got["byte_split"])                      # each rank read its own bytes
+        for name in sg.FORMULAS:
+            assert got[f"stream_{name}"].tobytes() == serial[name].tobytes(), (ranks, name)
 
 
 @pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")

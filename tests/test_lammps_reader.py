@@ -225,3 +225,37 @@ def test_errors_in_late_pieces_name_the_right_line(monkeypatch, tmp_path):
     with pytest.raises(sg.ReadError, match=r"a.dump, line 460, column 2: field 'x1' is not a "
                                            r"number"):
         sg.read(bad)
+
+
+def test_pair_local_neighbours_without_force_or_overlap_are_dropped(tmp_path):
+    """compute pair/local without 'cutoff radius' lists every neighbour pair in the force
+    cutoff: rows with no force and no overlap are not contacts (and are counted)."""
+    from pathlib import Path as _P
+
+    import stressgrid as _sg
+
+    bed = _P(__file__).resolve().parents[1] / "data" / "lammps_bed"
+    lines = (bed / "bed.pairs.dump").read_text().splitlines(keepends=True)
+    at = next(k for k, line in enumerate(lines) if line.startswith("ITEM: ENTRIES")) + 1
+    names = lines[at - 1].split()[2:]
+    rows = lines[at:]
+    # two far-apart atoms listed as neighbours, with zero force
+    extra = []
+    for a, b in ((1, 600), (2, 599)):
+        f = ["0"] * len(names)
+        f[names.index("index")] = str(len(rows) + len(extra) + 1)
+        f[names.index("patom1")], f[names.index("patom2")] = str(a), str(b)
+        f[names.index("dist")] = f[names.index("dx")] = "0.02"    # far apart: no overlap
+        extra.append(" ".join(f) + "\n")
+    count_at = next(k for k, line in enumerate(lines) if line.startswith("ITEM: NUMBER OF"))
+    lines[count_at + 1] = f"{len(rows) + len(extra)}\n"
+    out = tmp_path / "pairs.dump"
+    out.write_text("".join(lines[:at] + rows[:10] + extra + rows[10:]))
+    plain = _sg.read(bed / "bed.atoms.dump", contacts=bed / "bed.pairs.dump")
+    snap = _sg.read(bed / "bed.atoms.dump", contacts=out)
+    assert snap.n_contacts == plain.n_contacts
+    assert snap.meta["source"]["separated_pairs_dropped"] == 2
+    assert np.array_equal(_sg.stress(snap, "bagi"), _sg.stress(plain, "bagi"))
+    with _sg.open(bed / "bed.atoms.dump", contacts=out) as reader:
+        streamed = _sg.grid_stress(reader.stream(chunk_rows=7), "weber", (2, 2, 2)).sigma
+    assert streamed.tobytes() == _sg.grid_stress(plain, "weber", (2, 2, 2)).sigma.tobytes()

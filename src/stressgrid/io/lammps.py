@@ -190,7 +190,7 @@ def open_dumps(reader, contact_label, wall_label):
                             expected=f"one {what} frame per atoms frame")
 
 
-def contact_stream(reader, k, snap, rows, contacts_of):
+def contact_stream(reader, k, snap, rows, contacts_of, split=True):
     """Frame k as a FrameStream whose contacts are parsed from ``reader.pairs`` piece by piece:
     ``contacts_of(piece, first_row)`` turns each piece (a DumpFrame) into a contact table,
     which is validated against ``snap``'s particles. Split over MPI ranks, each rank reads only
@@ -217,7 +217,7 @@ def contact_stream(reader, k, snap, rows, contacts_of):
             yield validated(pf, first)
             first += pf.n
 
-    def split(comm):
+    def byte_split(comm):
         head = header()
         begin, end, _ = head.region
         size = BLOCK_ROWS
@@ -232,7 +232,7 @@ def contact_stream(reader, k, snap, rows, contacts_of):
     if reader.pairs is not None:
         n = header().n
     return FrameStream(snap, chunks, f"{reader.path.name} frame {k}", n_contacts=n,
-                       split=split if reader.pairs is not None else None)
+                       split=byte_split if reader.pairs is not None and split else None)
 
 
 def sphere_contact_points(x, radius, ri, rj, branch_ij, dist=None):
@@ -344,6 +344,7 @@ class LammpsReader(Reader):
         radius = particles["radius"]
         period = np.where(meta["periodic"], meta["domain"][1] - meta["domain"][0], 0.0)
         contacts = None
+        self._separated = 0
         if self.pairs is not None and stream_rows is None:
             contacts = self._contacts(k, af, ids, x, radius, period, u)
         walls = None
@@ -353,14 +354,19 @@ class LammpsReader(Reader):
             self.path, self.contacts_path, self.walls_path) if f is not None],
             "frame": k, "contact_points": "rebuilt from radii (spheres)",
             "units": self.units if isinstance(self.units, str) else None}
+        if self._separated:
+            # neighbour pairs without force or overlap (a pair/local without 'cutoff radius')
+            meta["source"]["separated_pairs_dropped"] = self._separated
         if self.wall_dump is not None:
             meta["walls"] = True
         snap = self._snapshot(particles, contacts, walls, f" (timestep {af.step})",
                               gravity=self.gravity, **meta)
         if stream_rows is None:
             return snap
+        # rows without force or overlap are dropped (see _contacts), so the blocks of a split
+        # over ranks are counted in kept rows: every rank reads the file (split=False)
         return contact_stream(self, k, snap, stream_rows, lambda pf, row0: self._contacts(
-            k, af, ids, x, radius, period, u, pf=pf))
+            k, af, ids, x, radius, period, u, pf=pf), split=False)
 
     def _contacts(self, k, af, ids, x, radius, period, u, pf=None):
         pf = self.pairs.frame(k) if pf is None else pf
@@ -401,9 +407,17 @@ class LammpsReader(Reader):
             branch = branch - np.where(period > 0, period * np.round(branch / safe), 0.0)
         c, n, overlap = sphere_contact_points(x, radius, ri, rj, branch)
         f = fn + ft
-        return {"i": i_ids, "j": j_ids, "cx": c[:, 0], "cy": c[:, 1], "cz": c[:, 2],
-                "fx": f[:, 0], "fy": f[:, 1], "fz": f[:, 2], "overlap": overlap,
-                "nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2]}
+        # compute pair/local lists every neighbour pair within the force cutoff unless it has
+        # the 'cutoff radius' keyword: a pair with no force and no overlap is not a contact
+        apart = ~np.any(fn != 0, axis=1) & ~np.any(ft != 0, axis=1) & (overlap <= 0)
+        keep = ~apart
+        out = {"i": i_ids, "j": j_ids, "cx": c[:, 0], "cy": c[:, 1], "cz": c[:, 2],
+               "fx": f[:, 0], "fy": f[:, 1], "fz": f[:, 2], "overlap": overlap,
+               "nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2]}
+        if apart.any():
+            out = {key: v[keep] for key, v in out.items()}
+        self._separated = getattr(self, "_separated", 0) + int(apart.sum())
+        return out
 
     def _walls(self, k, af, ids, x, radius, u):
         wf = self.wall_dump.frame(k)
