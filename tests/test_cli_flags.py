@@ -113,3 +113,19 @@ def test_computes_flag_is_parsed_and_checked():
             _computes(bad)
     r = _run("info", *FILES, "--computes", "pl:fx,fy,fz")
     assert r.returncode in (0, 1) and "Traceback" not in r.stderr.decode()
+
+
+def test_info_says_when_walls_hold_the_bed_and_its_advice_works():
+    r = _run("info", FILES[0], FILES[1])                   # the walls file left out
+    text = r.stdout.decode()
+    assert r.returncode == 0 and "held by walls whose contacts are missing" in text
+    box = text.split("--walls infer --box ")[1].split()[0]
+    assert "held by walls" not in _run("info", *FILES).stdout.decode()
+    followed = _run("info", FILES[0], FILES[1], "--walls", "infer", "--box", box)
+    assert followed.returncode == 0, followed.stderr.decode()
+    out = followed.stdout.decode()
+    assert "held by walls" not in out and "walls      inferred" in out
+    snap = sg.read(FILES[0], contacts=FILES[1])
+    assert sg.self_checks(snap)["held_by_walls"] > 0.9
+    assert "held_by_walls" not in sg.self_checks(sg.read(FILES[0], contacts=FILES[1],
+                                                         walls=FILES[2]))

@@ -582,6 +582,12 @@ def cmd_info(args):
           f"contacts: {'at rest' if ck['at_rest'] else 'NOT at rest'}")
     if "units_hint" in ck:
         print(f"           {ck['units_hint']}")
+    if "held_by_walls" in ck:
+        box = ",".join(f"{v:.6g}" for v in (*lo, *hi))
+        print(f"           the bed is held by walls whose contacts are missing: "
+              f"{100 * ck['held_by_walls']:.0f} % of the unbalanced force is on particles at "
+              f"the faces of the packing. Give the wall contacts (--walls FILE), or infer them "
+              f"from the force balance: --walls infer --box {box}")
     if "residual" in ck:
         print(f"           force balance against the data's accelerations: residual "
               f"{ck['residual']:.3g} x weight" + ("  <- wall contacts missing?"

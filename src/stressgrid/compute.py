@@ -458,6 +458,24 @@ def _series_processes(job, indices, jobs, progress):
     return tables
 
 
+def _held_by_walls(snap, F):
+    """Without wall contacts: the share of the missing (unbalanced) force carried by particles
+    within 1.5 radii of a face of the particles' extent, when the missing force is at least
+    half the total weight; a bed held by walls whose contacts were not given. None otherwise."""
+    if snap.n_wall_contacts or not snap.n_particles:
+        return None
+    weight = float(np.linalg.norm(snap.gravity)) * float(snap.mass.sum())
+    res = F + snap.mass[:, None] * snap.gravity
+    missing = float(np.linalg.norm(res, axis=1).sum())
+    if weight <= 0 or np.linalg.norm(res.sum(axis=0)) < 0.5 * weight:
+        return None
+    lo, hi = snap.extent()
+    r = snap.bounding_radius[:, None]
+    near = np.any((snap.x - lo < 1.5 * r) | (hi - snap.x < 1.5 * r), axis=1)
+    share = float(np.linalg.norm(res[near], axis=1).sum() / missing) if missing > 0 else 0.0
+    return share if share > 0.5 else None
+
+
 def self_checks(snap, rest_speed=1e-4, rest_force=1e-3) -> dict:
     """Force-balance and rest checks of a snapshot.
 
@@ -471,7 +489,10 @@ def self_checks(snap, rest_speed=1e-4, rest_force=1e-3) -> dict:
       of the two (bounding) radii, and how many contacts are between particles that do not
       overlap (a sign of a wrong id mapping);
     - ``contact_point_over_radius`` (spheres): the range of ``|c - x_p| / r_p`` over both sides
-      of every contact (about 1 when the contact points are right).
+      of every contact (about 1 when the contact points are right);
+    - ``held_by_walls`` (no wall contacts given): when the unbalanced forces add up to at least
+      half the weight and more than half of them sit on particles at the faces of the
+      particles' extent, that share: the bed is held by walls whose contacts are missing.
     """
     F, tau, count = contact_sums(snap)
     gnorm = float(np.linalg.norm(snap.gravity))
@@ -502,6 +523,9 @@ def self_checks(snap, rest_speed=1e-4, rest_force=1e-3) -> dict:
         out["units_hint"] = hint
     walls_missing = bool(snap.meta.get("walls")) and not snap.has_wall_contacts
     out["walls_missing"] = walls_missing
+    held = _held_by_walls(snap, F)
+    if held is not None:
+        out["held_by_walls"] = held
     out["at_rest"] = bool(out["rms_speed"] < rest_speed and out["max_unbalanced"] < rest_force
                           and not walls_missing)
     out["rest_speed"] = rest_speed
