@@ -328,8 +328,9 @@ MALFORMED = [
      r"bed.walls.dump: frame 0 is timestep 199999 but the atoms frame is timestep 200000"),
     ("pairs", lambda L: L, {"input": None, "wall_keywords": WALL_KW},
      r"bed.pairs.dump: column 'c_pgl\[1\]' comes from compute 'pgl', whose keywords are "
-     r"unknown \(expected keywords='pos id force ...' \(the compute's keywords\) or "
-     r"input='in.script' defining compute pgl pair/gran/local\)"),
+     r"unknown \(expected --keywords 'pos id force ...' \(the compute's keywords\) or "
+     r"--script in.script defining compute pgl pair/gran/local \(Python: keywords= or "
+     r"input=\)\)"),
     ("pairs", lambda L: _header(L, "c_pgl[32]", "c_pgl[33]"), {},
      r"bed.pairs.dump: column 'c_pgl\[33\]' is past the 32 columns of compute 'pgl'"),
     ("pairs", lambda L: L, {"input": None, "keywords": "pos id forces",

@@ -264,7 +264,7 @@ MALFORMED = [
      rf"of bodies {min(map(int, FIRST_I[:2]))} and {max(map(int, FIRST_I[:2]))} is listed twice"),
     ("celldist-without-cell", None, lambda L: _set(L, 2, 15, "1", " "), None,
      r"bed_interactions.txt, line 3: interaction \d+-\d+ has cellDist \(1, 0, 0\): a periodic "
-     r"run \(expected cell=O.cell.size"),
+     r"run \(expected --cell LX,LY,LZ = O.cell.size"),
     ("headerless-14", None, lambda L: [" ".join(r.split()[:14]) for r in L[1:]], None,
      r"bed_interactions.txt, line 1: found 14 fields and no '# id1 id2 ...' header "
      r"\(expected 15 or 18 fields"),

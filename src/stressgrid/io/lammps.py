@@ -136,8 +136,9 @@ def expand_names(names, computes, path):
         if cid not in computes:
             raise ReadError(path, f"column '{n}' comes from compute '{cid}', whose keywords "
                                   f"are unknown", line=None,
-                            expected="computes={'" + cid + "': 'pair/local dist dx ...'} or "
-                                     "input='in.script' naming that compute")
+                            expected="--computes '" + cid + ":dist,dx,...' or --script "
+                                     "in.script naming that compute (Python: computes= or "
+                                     "input=)")
         style, kws = computes[cid]
         if style in ("pair/gran/local", "wall/gran/local"):
             raise ReadError(path, f"column '{n}' comes from a LIGGGHTS compute {style}",
@@ -392,8 +393,8 @@ class LammpsReader(Reader):
         else:
             raise ReadError(path, "no tangential force columns p1 p2 p3, so the total contact "
                                   "force is unknown",
-                            expected="compute pair/local ... fx fy fz p1 p2 p3 (or "
-                                     "normal_only=True for frictionless contacts)")
+                            expected="compute pair/local ... fx fy fz p1 p2 p3 (or, for "
+                                     "frictionless contacts, normal_only=True in Python)")
         i_ids = int_column(col["patom1"], path, "patom1", what="an atom id in")
         j_ids = int_column(col["patom2"], path, "patom2", what="an atom id in")
         ri = match_rows(ids, i_ids, path, "contact")

@@ -252,8 +252,9 @@ class LiggghtsReader(Reader):
             return _keyword_list(kws, f"{self.script}: compute {cid}")
         raise ReadError(path, f"column 'c_{cid}[1]' comes from compute '{cid}', whose keywords "
                               f"are unknown",
-                        expected=f"{opt}='pos id force ...' (the compute's keywords) or "
-                                 f"input='in.script' defining compute {cid} {_STYLE[kind]}")
+                        expected=f"--{opt.replace('_', '-')} 'pos id force ...' (the "
+                                 f"compute's keywords) or --script in.script defining compute "
+                                 f"{cid} {_STYLE[kind]} (Python: {opt}= or input=)")
 
     def _names(self, frame, kind, path):
         hits = [(n, _OPAQUE.match(n)) for n in frame.names]

@@ -465,7 +465,8 @@ class YadeReader(Reader):
             raise ReadError(p, f"interaction {id1[r]}-{id2[r]} has cellDist "
                                f"({int(cd[r, 0])}, {int(cd[r, 1])}, {int(cd[r, 2])}): a periodic "
                                f"run", line=first_line + r,
-                            expected="cell=O.cell.size (3 lengths) for periodic YADE runs")
+                            expected="--cell LX,LY,LZ = O.cell.size for periodic YADE runs "
+                                     "(Python: cell=)")
 
         known = np.isin(id1, ids), np.isin(id2, ids)
         if isinstance(wall_bodies, dict) and wall_bodies:
