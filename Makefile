@@ -18,6 +18,8 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --quiet -e ".[all]"
 	touch $@
 
+LIG_IN = data/liggghts_bed/bed.atoms.dump data/liggghts_bed/bed.pairs.dump data/liggghts_bed/bed.walls.dump
+
 demo: $(VENV)/.installed
 	mkdir -p $(OUT)
 	$(SG) info $(BED_IN)
@@ -26,6 +28,7 @@ demo: $(VENV)/.installed
 	$(SG) grid $(BED_IN) --shape 3x3x4 --formula bagi -o $(OUT)/bagi_3x3x4.vti --force
 	$(SG) plot $(BED_IN) --shape 5x5x6 --component zz --slice y -o $(OUT)/sigma_zz_y_slice.png --force
 	$(SG) sweep $(BED_IN) --shapes 1x1x1,3x3x3,5x5x5 --plot $(OUT)/sweep.png --force
+	$(SG) compare-formulas $(LIG_IN) --format liggghts --script data/liggghts_bed/in.bed
 	@echo "demo outputs in $(OUT)/"
 
 demo-refdem: $(VENV)/.installed

@@ -129,3 +129,13 @@ def test_info_says_when_walls_hold_the_bed_and_its_advice_works():
     assert sg.self_checks(snap)["held_by_walls"] > 0.9
     assert "held_by_walls" not in sg.self_checks(sg.read(FILES[0], contacts=FILES[1],
                                                          walls=FILES[2]))
+
+
+def test_the_demo_liggghts_bed_is_the_fixture_and_reads_through_its_script():
+    demo = ROOT / "data" / "liggghts_bed"
+    for name in ("bed.atoms.dump", "bed.pairs.dump", "bed.walls.dump", "in.bed"):
+        assert (demo / name).read_bytes() == (LIG / name).read_bytes()
+    r = _run("compare-formulas", *(demo / f"bed.{k}.dump" for k in ("atoms", "pairs", "walls")),
+             "--format", "liggghts", "--script", demo / "in.bed", "--csv")
+    table = _csv(r)
+    assert "c_pgl" not in r.stderr.decode() and np.isfinite(table["s_zz"]).all()
