@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -63,3 +64,31 @@ def test_cli_series_over_a_quoted_pattern(per_step, tmp_path):
     table = pd.read_csv(out)
     assert sorted(table["step"].unique()) == list(STEPS)
     assert list(table.drop_duplicates("frame")["step"]) == list(STEPS)
+
+
+def test_series_writes_a_paraview_time_series(per_step, tmp_path):
+    import xml.etree.ElementTree as ET
+
+    import pyvista as pv
+
+    pvd = tmp_path / "out" / "fields.pvd"
+    args = [EXE, "series", str(per_step / "atoms.*.dump"), "--contacts",
+            str(per_step / "pairs.*.dump"), "--walls", str(per_step / "walls.*.dump"),
+            "--shape", "2x2x2", "--frames", "1:", "--pvd", str(pvd)]
+    r = subprocess.run(args, capture_output=True)
+    assert r.returncode == 0, r.stderr.decode()
+    sets = ET.parse(pvd).getroot().findall("./Collection/DataSet")
+    assert [float(d.get("timestep")) for d in sets] == [1000.0, 10000.0]    # the steps
+    files = [pvd.parent / d.get("file") for d in sets]
+    assert [f.name for f in files] == ["fields_000001.vti", "fields_000002.vti"]
+    img = pv.read(files[0])
+    assert str(img.field_data["formula"][0]) == "bagi" and str(img.field_data["units"][0]) == "Pa"
+    one = sg.read(BED / "bed.atoms.dump", contacts=BED / "bed.pairs.dump",
+                  walls=BED / "bed.walls.dump")
+    field = sg.grid_stress(one, "bagi", (2, 2, 2))
+    assert np.allclose(np.sort(img.cell_data["principal_stress"].sum(axis=1)),
+                       np.sort(np.trace(field.sigma, axis1=-2, axis2=-1).ravel()), rtol=1e-10)
+    d1 = img.cell_data["principal_direction_1"]
+    assert np.allclose(np.linalg.norm(d1, axis=1), 1.0)
+    again = subprocess.run(args, capture_output=True)                 # outputs are kept
+    assert again.returncode != 0 and "exists" in again.stderr.decode()

@@ -488,7 +488,8 @@ def cmd_series(args):
     from stressgrid._progress import Progress
     from stressgrid.output.plots import plot_series, plot_slice
 
-    out, plot = _targets(args, ("-o", args.output, (".csv",)), ("--plot", args.plot, (".png",)))
+    out, plot, pvd = _targets(args, ("-o", args.output, (".csv",)),
+                              ("--plot", args.plot, (".png",)), ("--pvd", args.pvd, (".pvd",)))
     shape = _shape(args.shape)
     if args.bounds in ("follow", "fixed"):
         bounds = args.bounds
@@ -501,7 +502,14 @@ def cmd_series(args):
         movie.mkdir(parents=True, exist_ok=True)
     reader = _open_input(args)
 
+    vti_dir = pvd.with_suffix("") if pvd is not None else None
+
+    def vti_of(k):
+        return vti_dir / f"{vti_dir.name}_{k:06d}.vti"
+
     def draw(k, snap, field):
+        if pvd is not None:
+            field.to_vtk(vti_of(run_frame[k]), overwrite=args.force)
         if movie is not None:
             plot_slice(field, movie / f"frame_{k:06d}.png", component=args.component,
                        slice_=args.slice, overwrite=args.force,
@@ -519,6 +527,13 @@ def cmd_series(args):
             if not len(chosen):
                 raise UsageError(f"--frames: selects no frame of the {len(reader)}")
             frames = reader[args.frames]
+        run_frame = list(chosen)
+        if pvd is not None:             # every per-frame file checked before any work
+            from stressgrid.output import check_target
+
+            vti_dir.mkdir(parents=True, exist_ok=True)
+            for k in range(0, len(chosen), args.every):
+                check_target(vti_of(run_frame[k]), args.force)
         indices = range(0, len(chosen), args.every)
         with Progress(len(indices[rank::size]), "frames",
                       "series " if size == 1 else f"series (rank {rank} of {size}) ",
@@ -538,6 +553,15 @@ def cmd_series(args):
     if plot is not None:
         plot_series(table, plot, component=args.component, overwrite=args.force)
         print(f"wrote {plot}", file=sys.stderr)
+    if pvd is not None:
+        from stressgrid.output.vtk import write_pvd
+
+        first = table.drop_duplicates("frame")
+        times = first["time"] if first["time"].notna().all() else (
+            first["step"] if first["step"].notna().all() else first["frame"])
+        write_pvd([(t, vti_of(int(k))) for t, k in zip(times, first["frame"])], pvd,
+                  overwrite=args.force)
+        print(f"wrote {pvd} ({len(first)} frames in {vti_dir}/)", file=sys.stderr)
     if movie is not None:
         print(f"wrote {len(table['frame'].unique())} frames into {movie}/", file=sys.stderr)
 
@@ -778,6 +802,8 @@ def build_parser():
     p.add_argument("-o", "--output", help="series table (.csv)")
     p.add_argument("--plot", help="figure of the central column against time (.png)")
     p.add_argument("--movie", help="a directory for one slice image per frame")
+    p.add_argument("--pvd", help="fields.pvd: a ParaView time series (one fields/fields_K.vti "
+                                 "per frame, with the frames' times)")
     p.add_argument("--jobs", type=_positive_int, default=1, metavar="N",
                    help="frames computed by N processes of this machine (under mpiexec the "
                         "frames are spread over the ranks instead); the table is the same")

@@ -46,6 +46,19 @@ def field_to_image(field):
     img.cell_data["count"] = cells(field.count)
     img.cell_data["solid_fraction"] = cells(field.solid_fraction)
     img.cell_data["coordination"] = cells(np.nan_to_num(field.coordination))
+    # principal stresses of the symmetric part, largest (most tensile) first, and their axes
+    sym = 0.5 * (field.sigma + np.swapaxes(field.sigma, -1, -2))
+    values, vectors = np.linalg.eigh(sym.reshape(-1, 3, 3))
+    values, vectors = values[:, ::-1], vectors[:, :, ::-1]
+    shape = field.shape
+    img.cell_data["principal_stress"] = cells(values.reshape(shape + (3,)))
+    for k in range(3):
+        img.cell_data[f"principal_direction_{k + 1}"] = cells(
+            vectors[:, :, k].reshape(shape + (3,)))
+    img.field_data["formula"] = [field.formula]
+    img.field_data["units"] = ["Pa"]
+    img.field_data["convention"] = ["tension positive; sigma_ij: force component i on the face "
+                                    "normal to j (force index first); cell data per grid cell"]
     return img
 
 
@@ -112,3 +125,23 @@ def write_particles(snap, path, overwrite=False, stress=True):
 def write_contacts(snap, path, overwrite=False):
     p = _target(path, ".vtp", overwrite)
     return _save(contacts_to_polydata(snap), p, overwrite)
+
+
+def write_pvd(entries, path, overwrite=False):
+    """A ParaView collection (``.pvd``) of ``(time, file)`` entries: one time step each, the
+    files named relative to the collection's directory."""
+    from pathlib import Path
+    from xml.sax.saxutils import quoteattr
+
+    p = _target(path, ".pvd", overwrite)
+    lines = ['<?xml version="1.0"?>',
+             '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+             "  <Collection>"]
+    for t, f in entries:
+        rel = Path(f).resolve().relative_to(p.resolve().parent)
+        lines.append(f'    <DataSet timestep="{float(t)!r}" group="" part="0" '
+                     f'file={quoteattr(rel.as_posix())}/>')
+    lines += ["  </Collection>", "</VTKFile>", ""]
+    with atomic_output(p, overwrite) as tmp:
+        tmp.write_text("\n".join(lines))
+    return p
