@@ -92,3 +92,27 @@ def test_series_writes_a_paraview_time_series(per_step, tmp_path):
     assert np.allclose(np.linalg.norm(d1, axis=1), 1.0)
     again = subprocess.run(args, capture_output=True)                 # outputs are kept
     assert again.returncode != 0 and "exists" in again.stderr.decode()
+
+
+def test_series_plot_runs_against_timestep_and_names_its_column(per_step, tmp_path,
+                                                                monkeypatch):
+    from stressgrid.output import plots
+
+    seen = {}
+    real = plots._save_figure
+
+    def keep(fig, p, overwrite, **kw):
+        ax = fig.axes[0]
+        seen.update(x=ax.get_xlabel(), title=ax.get_title(),
+                    xs=sorted({float(v) for line in ax.get_lines() for v in line.get_xdata()}))
+        return real(fig, p, overwrite, **kw)
+
+    monkeypatch.setattr(plots, "_save_figure", keep)
+    with sg.open(per_step / "atoms.*.dump", contacts=str(per_step / "pairs.*.dump")) as run:
+        for shape, central in (((2, 2, 3), False), ((3, 3, 2), True)):
+            table = sg.series(run, "bagi", shape)
+            plots.plot_series(table, tmp_path / f"s{shape[0]}.png")
+            assert seen["x"] == "timestep" and seen["xs"] == [float(s) for s in STEPS]
+            assert ("central" in seen["title"]) == central
+            assert f"({shape[0] // 2}, {shape[1] // 2}, k)" in seen["title"]
+            assert (tmp_path / f"s{shape[0]}.png").stat().st_size > 1000

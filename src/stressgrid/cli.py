@@ -800,7 +800,8 @@ def build_parser():
     p.add_argument("--component", default="zz", choices=COMPONENTS)
     p.add_argument("--slice", default="y", type=_slice, help="slice of the --movie images")
     p.add_argument("-o", "--output", help="series table (.csv)")
-    p.add_argument("--plot", help="figure of the central column against time (.png)")
+    p.add_argument("--plot", help="figure of the column of cells (nx/2, ny/2, k) against time "
+                                  "(else timestep, else frame) (.png)")
     p.add_argument("--movie", help="a directory for one slice image per frame")
     p.add_argument("--pvd", help="fields.pvd: a ParaView time series (one fields/fields_K.vti "
                                  "per frame, with the frames' times)")

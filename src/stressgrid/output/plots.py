@@ -172,20 +172,32 @@ def plot_isosurface(field, path, value, component="zz", overwrite=False):
 
 
 def plot_series(table, path, component="zz", overwrite=False):
-    """``sigma_<component>`` against time (or frame) for every cell of the central column of
-    the grid, one line per layer (the paper's Section 8 evolution)."""
+    """``sigma_<component>`` against time (else timestep, else frame) for every cell of one
+    column of the grid, cells (nx // 2, ny // 2, k), one line per layer k (the paper's Section 8
+    evolution). The title names the column by its indices, and says "central" only when it is
+    (odd nx and ny)."""
     p = _check_out(path, overwrite)
     plt = _figure()
     nx, ny = int(table["ix"].max()) + 1, int(table["iy"].max()) + 1
-    col = table[(table["ix"] == nx // 2) & (table["iy"] == ny // 2)]
-    xkey = "time" if col["time"].notna().all() else "frame"
+    nz = int(table["iz"].max()) + 1
+    ci, cj = nx // 2, ny // 2
+    col = table[(table["ix"] == ci) & (table["iy"] == cj)]
+    if col["time"].notna().all():
+        xkey, xlabel = "time", "time [s]"
+    elif col["step"].notna().all():
+        xkey, xlabel = "step", "timestep"
+    else:
+        xkey, xlabel = "frame", "frame"
     fig, ax = plt.subplots(figsize=(6.4, 4.4), constrained_layout=True)
     for iz, sub in col.groupby("iz"):
-        ax.plot(sub[xkey], sub["s_" + component] / 1e3, marker=".", label=f"layer {iz}")
-    ax.set_xlabel("time [s]" if xkey == "time" else "frame")
+        ax.plot(sub[xkey].astype(float), sub["s_" + component] / 1e3, marker=".",
+                label=f"layer {iz}")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(f"σ_{component} [kPa] (tension positive)")
-    ax.set_title(f"{table.attrs.get('formula', '')} σ_{component} of the central column "
-                 f"(cell {nx // 2}, {ny // 2}, layer 0 at the bottom)", fontsize=9)
+    where = "the central column" if nx % 2 and ny % 2 else "the column"
+    ax.set_title(f"{table.attrs.get('formula', '')} σ_{component} of {where} of cells "
+                 f"({ci}, {cj}, k) of the {nx}×{ny}×{nz} grid (layer 0 at the bottom)",
+                 fontsize=9)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     _save_figure(fig, p, overwrite, dpi=130)
