@@ -116,3 +116,34 @@ def test_series_plot_runs_against_timestep_and_names_its_column(per_step, tmp_pa
             assert ("central" in seen["title"]) == central
             assert f"({shape[0] // 2}, {shape[1] // 2}, k)" in seen["title"]
             assert (tmp_path / f"s{shape[0]}.png").stat().st_size > 1000
+
+
+def test_movie_frames_share_the_colour_scale_given(per_step, tmp_path, monkeypatch):
+    from stressgrid.output import plots
+
+    limits = []
+    real = plots._save_figure
+
+    def keep(fig, p, overwrite, **kw):
+        mesh = fig.axes[0].collections[0]
+        limits.append(tuple(round(v, 9) for v in mesh.get_clim()))
+        return real(fig, p, overwrite, **kw)
+
+    monkeypatch.setattr(plots, "_save_figure", keep)
+    with sg.open(per_step / "atoms.*.dump", contacts=str(per_step / "pairs.*.dump")) as run:
+        field = sg.grid_stress(run[0], "bagi", (3, 3, 3))
+    plots.plot_slice(field, tmp_path / "a.png", vmin=-500.0, vmax=100.0)
+    plots.plot_slice(field, tmp_path / "b.png")
+    assert limits[0] == (-0.5, 0.1) and limits[1] != limits[0]      # kPa on the bar
+    with pytest.raises(sg.InputError, match="expected vmin < vmax"):
+        plots.plot_slice(field, tmp_path / "c.png", vmin=10.0, vmax=-10.0)
+    r = subprocess.run([EXE, "series", str(per_step / "atoms.*.dump"), "--contacts",
+                        str(per_step / "pairs.*.dump"), "--shape", "3x3x3", "--vmin", "1"],
+                       capture_output=True)
+    assert r.returncode == 2 and "only used with --movie" in r.stderr.decode()
+    movie = tmp_path / "movie"
+    r = subprocess.run([EXE, "series", str(per_step / "atoms.*.dump"), "--contacts",
+                        str(per_step / "pairs.*.dump"), "--shape", "3x3x3", "--movie",
+                        str(movie), "--vmin", "-500", "--vmax", "0"], capture_output=True)
+    assert r.returncode == 0, r.stderr.decode()
+    assert len(list(movie.glob("frame_*.png"))) == 3

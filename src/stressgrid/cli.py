@@ -495,6 +495,10 @@ def cmd_series(args):
         bounds = args.bounds
     else:
         bounds = _bounds(args.bounds)
+    if (args.vmin is not None or args.vmax is not None) and not args.movie:
+        raise UsageError("--vmin/--vmax: only used with --movie (the slice images)")
+    if args.vmin is not None and args.vmax is not None and not args.vmin < args.vmax:
+        raise UsageError(f"--vmin {args.vmin:g} is not below --vmax {args.vmax:g}")
     movie = Path(args.movie) if args.movie else None
     if movie is not None:
         if movie.exists() and not movie.is_dir():
@@ -512,7 +516,7 @@ def cmd_series(args):
             field.to_vtk(vti_of(run_frame[k]), overwrite=args.force)
         if movie is not None:
             plot_slice(field, movie / f"frame_{k:06d}.png", component=args.component,
-                       slice_=args.slice, overwrite=args.force,
+                       slice_=args.slice, overwrite=args.force, vmin=args.vmin, vmax=args.vmax,
                        title=f"{args.formula} σ_{args.component}, frame {k}"
                              + (f", t = {snap.meta['time']:.4g} s" if snap.meta.get("time")
                                 is not None else ""))
@@ -803,6 +807,10 @@ def build_parser():
     p.add_argument("--plot", help="figure of the column of cells (nx/2, ny/2, k) against time "
                                   "(else timestep, else frame) (.png)")
     p.add_argument("--movie", help="a directory for one slice image per frame")
+    p.add_argument("--vmin", type=_finite_float, metavar="PA",
+                   help="the colour scale's lower end for every --movie image [Pa]")
+    p.add_argument("--vmax", type=_finite_float, metavar="PA",
+                   help="the colour scale's upper end for every --movie image [Pa]")
     p.add_argument("--pvd", help="fields.pvd: a ParaView time series (one fields/fields_K.vti "
                                  "per frame, with the frames' times)")
     p.add_argument("--jobs", type=_positive_int, default=1, metavar="N",

@@ -60,8 +60,9 @@ def parse_slice(text: str, grid):
 
 
 def plot_slice(field, path, component="zz", slice_="y", style="contour", overwrite=False,
-               title=None):
-    """A slice of one stress component through the grid, in kPa, with a colour bar."""
+               title=None, vmin=None, vmax=None):
+    """A slice of one stress component through the grid, in kPa, with a colour bar; ``vmin``
+    and ``vmax`` (Pa) fix the colour scale (one scale for every image of a movie)."""
     if component not in COMPONENTS:
         raise InputError(f"component: got {component!r}, expected one of {', '.join(COMPONENTS)}")
     p = _check_out(path, overwrite)
@@ -78,11 +79,17 @@ def plot_slice(field, path, component="zz", slice_="y", style="contour", overwri
 
     aspect = (e1[-1] - e1[0]) / (e0[-1] - e0[0])
     fig, ax = plt.subplots(figsize=(6.4, min(max(2.8, 5.0 * aspect + 1.2), 9.0)))
+    lo = np.nanmin(values) if vmin is None else vmin / 1e3
+    hi = np.nanmax(values) if vmax is None else vmax / 1e3
+    if (vmin is not None or vmax is not None) and not lo < hi:
+        raise InputError(f"vmin, vmax: got {lo * 1e3:g} and {hi * 1e3:g} Pa, expected vmin < "
+                         f"vmax")
     if style == "zebra":
-        levels = np.linspace(np.nanmin(values), np.nanmax(values), 13)
-        mesh = ax.contourf(c0, c1, values.T, levels=levels, cmap="Greys")
+        levels = np.linspace(lo, hi, 13)
+        mesh = ax.contourf(c0, c1, np.clip(values, lo, hi).T, levels=levels, cmap="Greys")
     elif style == "contour":
-        mesh = ax.pcolormesh(e0, e1, values.T, cmap="viridis", shading="flat")
+        mesh = ax.pcolormesh(e0, e1, values.T, cmap="viridis", shading="flat",
+                             vmin=None if vmin is None else lo, vmax=None if vmax is None else hi)
         if min(values.shape) >= 2 and np.isfinite(values).sum() > 3:
             cs = ax.contour(c0, c1, values.T, levels=8, colors="white", linewidths=0.8, linestyles="solid")
             ax.clabel(cs, fmt="%.2g", fontsize=7)
