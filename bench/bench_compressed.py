@@ -11,13 +11,11 @@ zlib (Python's gzip module) decompressing to nothing, isal's igzip doing the sam
 from __future__ import annotations
 
 import argparse
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_stream import write_dumps  # noqa: E402
+from bench_stream import run, write_dumps  # noqa: E402
 
 EXE = str(Path(sys.executable).with_name("stressgrid"))
 DRAIN = ("import sys, {mod} as m\n"
@@ -26,11 +24,7 @@ DRAIN = ("import sys, {mod} as m\n"
 
 
 def timed(cmd):
-    t = time.perf_counter()
-    r = subprocess.run(cmd, capture_output=True)
-    if r.returncode != 0:
-        raise SystemExit(r.stderr.decode())
-    return time.perf_counter() - t
+    return run(cmd)[0]
 
 
 def main():

@@ -26,7 +26,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 BED = ROOT / "data" / "lammps_bed"
-LIG = HERE / "data" / "liggghts"
+LIG = HERE.parent / "data" / "liggghts_bed"
 MER = HERE / "data" / "mercury"
 YADE = HERE / "data" / "yade"
 PE3 = HERE / "data" / "paraellip3d"

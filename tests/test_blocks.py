@@ -191,7 +191,7 @@ def _mpi(ranks, out, pairs=P, files=(A, W), extra=(), rows=ROWS):
                            *map(str, extra)], capture_output=True, timeout=300, env=env)
 
 
-LIG = Path(__file__).resolve().parent / "data" / "liggghts"
+LIG = Path(__file__).resolve().parents[1] / "data" / "liggghts_bed"
 
 
 @pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")

@@ -17,7 +17,7 @@ import stressgrid as sg
 
 ROOT = Path(__file__).resolve().parents[1]
 BED = ROOT / "data" / "lammps_bed"
-LIG = ROOT / "tests" / "data" / "liggghts"
+LIG = ROOT / "data" / "liggghts_bed"
 EXE = str(Path(sys.executable).with_name("stressgrid"))
 FILES = [str(BED / f"bed.{k}.dump") for k in ("atoms", "pairs", "walls")]
 
@@ -131,10 +131,8 @@ def test_info_says_when_walls_hold_the_bed_and_its_advice_works():
                                                          walls=FILES[2]))
 
 
-def test_the_demo_liggghts_bed_is_the_fixture_and_reads_through_its_script():
-    demo = ROOT / "data" / "liggghts_bed"
-    for name in ("bed.atoms.dump", "bed.pairs.dump", "bed.walls.dump", "in.bed"):
-        assert (demo / name).read_bytes() == (LIG / name).read_bytes()
+def test_the_demo_liggghts_bed_reads_through_its_script():
+    demo = LIG
     r = _run("compare-formulas", *(demo / f"bed.{k}.dump" for k in ("atoms", "pairs", "walls")),
              "--format", "liggghts", "--script", demo / "in.bed", "--csv")
     table = _csv(r)

@@ -1,4 +1,4 @@
-"""The LIGGGHTS reader on real LIGGGHTS 3.8.0 output (tests/data/liggghts: a settled bed of 300
+"""The LIGGGHTS reader on real LIGGGHTS 3.8.0 output (data/liggghts_bed: a settled bed of 300
 spheres in a box of mesh walls), against LIGGGHTS's own pair stress, the per-particle force
 balance, the column facts of FORMATS.md §3.1, and a corpus of malformed files."""
 
@@ -15,7 +15,7 @@ from dump_edit import set_field as _set_field
 from stressgrid.io import _text
 from stressgrid.io.liggghts import column_names
 
-DATA = Path(__file__).resolve().parent / "data" / "liggghts"
+DATA = Path(__file__).resolve().parents[1] / "data" / "liggghts_bed"
 ATOMS, PAIRS, WALLS = (DATA / f"bed.{k}.dump" for k in ("atoms", "pairs", "walls"))
 DECK = DATA / "in.bed"
 PAIR_KW = "pos vel id force force_normal force_tangential torque contactArea delta contactPoint"

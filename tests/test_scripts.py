@@ -16,7 +16,7 @@ from stressgrid.io.liggghts import DEFAULT_KEYWORDS, column_names
 
 ROOT = Path(__file__).resolve().parents[1]
 BED = ROOT / "data" / "lammps_bed"
-LIG = ROOT / "tests" / "data" / "liggghts"
+LIG = ROOT / "data" / "liggghts_bed"
 
 
 def test_continuations_comments_variables_and_include(tmp_path):

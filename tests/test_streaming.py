@@ -40,7 +40,7 @@ def test_lammps_stream_is_bitwise_the_whole_frame(whole, rows):
         assert per_pass == 1
 
 
-LIG = Path(__file__).resolve().parent / "data" / "liggghts"
+LIG = Path(__file__).resolve().parents[1] / "data" / "liggghts_bed"
 LIG_KW = dict(format="liggghts", contacts=LIG / "bed.pairs.dump", walls=LIG / "bed.walls.dump",
               input=LIG / "in.bed")
 

@@ -12,7 +12,6 @@ import numpy as np
 import stressgrid as sg
 from stressgrid.field import COMPONENTS
 from stressgrid.io import formats as _formats
-from stressgrid.io import read as _read
 from stressgrid.output.files import write_csv
 
 

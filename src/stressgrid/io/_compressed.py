@@ -9,7 +9,6 @@ zlib; bz2 and xz through the standard library; zstd through ``zstandard``.
 from __future__ import annotations
 
 import atexit
-import os
 import shutil
 import tempfile
 from pathlib import Path

@@ -8,6 +8,7 @@ where they matter.
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -127,11 +128,9 @@ def gravity(cmds, where):
                 if style == "vector":
                     d = [float(v) for v in w[6:9]]
                 elif style == "chute":          # angle from the -z axis, in the x-z plane
-                    import math
                     a = math.radians(float(w[6]))
                     d = [math.sin(a), 0.0, -math.cos(a)]
                 elif style == "spherical":      # phi, theta: LAMMPS's angles in degrees
-                    import math
                     phi, theta = math.radians(float(w[6])), math.radians(float(w[7]))
                     d = [math.sin(theta) * math.cos(phi), math.sin(theta) * math.sin(phi),
                          math.cos(theta)]

@@ -22,7 +22,7 @@ inferred from the highest ``c_ID[k]`` dumped), ``contactArea`` (1), ``delta`` (1
 ``contactPoint`` (3), ``ms_id`` (2), and ``heatFlux`` (1) in the last column. A compute without
 keywords has the default set ``pos vel id force torque history contactArea``.
 
-**Pair rows** (checked on tests/data/liggghts, LIGGGHTS 3.8.0): ``pos`` = x_i, x_j (remapped
+**Pair rows** (checked on data/liggghts_bed, LIGGGHTS 3.8.0): ``pos`` = x_i, x_j (remapped
 into the box), ``id`` = id_i, id_j, periodic flag; ``force`` = the total contact force on
 id_i from id_j (a per-particle force balance with ``fx fy fz`` closes to 1e-14 of a weight);
 ``force_normal + force_tangential = force``; ``torque`` = (c - x_i) x force, undivided (the doc
