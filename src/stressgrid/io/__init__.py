@@ -15,7 +15,7 @@ from pathlib import Path
 from ..errors import InputError
 from . import hdf5, lammps, liggghts, mercury, paraellip3d, table, yade  # noqa: F401  (registers the built-in formats)
 from ._compressed import plain_path
-from ._series import MultiFileReader, expand
+from ._series import MultiFileReader, expand, is_processor_pattern, processor_files
 from ._registry import register_reader, registry, resolve
 from .base import Frames, Reader
 from .hdf5 import FrameWriter
@@ -53,20 +53,24 @@ def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # 
     files = expand(path)
     if len(files) > 1:          # one run written as many files
         return _open_many(files, format, contacts, walls, options)
-    path = files[0]
-    p = Path(path)
-    if not p.exists():
-        raise InputError(f"{p}: no such file")
-    if p.is_dir():
-        raise InputError(f"{p}: is a directory, expected a file")
-    p = plain_path(p)           # a .gz/.bz2/.xz/.zst file: its decompressed copy
+    p = Path(files[0])
+    if is_processor_pattern(p):
+        # per-processor dumps: the format is that of processor 0's file (the reader checks
+        # the files: every processor's, and a format that has them)
+        first = p if format is not None else plain_path(processor_files(p)[0])
+    else:
+        if not p.exists():
+            raise InputError(f"{p}: no such file")
+        if p.is_dir():
+            raise InputError(f"{p}: is a directory, expected a file")
+        p = first = plain_path(p)       # a .gz/.bz2/.xz/.zst file: its decompressed copy
     infer = {k: options.pop(k) for k in ("planes", "box", "faces", "tolerance") if k in options}
     if infer and walls != "infer":
         raise InputError(f"{', '.join(infer)}: only used with walls='infer'")
     if walls == "infer" and not ("planes" in infer or "box" in infer):
         raise InputError("walls='infer' needs planes=[(point, normal), ...] or box=(lo, hi) "
                          "(CLI: --walls infer --box x0,y0,z0,x1,y1,z1)")
-    spec = resolve(p, format)
+    spec = resolve(first, format)
     reader = spec.cls(p, contacts=contacts, walls=walls, **options)
     if walls == "infer":
         reader.infer_walls = infer

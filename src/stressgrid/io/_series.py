@@ -1,5 +1,7 @@
 """One run written as many files: one file per step (``dump.*.liggghts``, ``atoms.%d.dump``,
-MercuryDPM's ``run.data.0001`` ...), read as one reader whose frames are those of every file.
+MercuryDPM's ``run.data.0001`` ...), read as one reader whose frames are those of every file;
+and LAMMPS/LIGGGHTS per-processor files (a ``%`` in the dump name, replaced by the processor
+number 0 .. P-1), whose pieces of one frame are read as one frame.
 
 The files of a glob pattern (or a list) are put in natural order: the numbers in their names
 compare as numbers, so ``dump.200`` comes before ``dump.1000``. The contact and wall files are
@@ -15,9 +17,61 @@ from pathlib import Path
 from ..errors import InputError
 from .base import Reader
 
-__all__ = ["expand", "MultiFileReader", "natural_key"]
+__all__ = ["expand", "MultiFileReader", "natural_key", "processor_files", "is_processor_pattern"]
 
 _GLOB = re.compile(r"[*?\[]")
+
+
+def is_processor_pattern(spec) -> bool:
+    """A LAMMPS per-processor name (``atoms.%.dump``): a ``%`` and no file of that name."""
+    return isinstance(spec, (str, Path)) and "%" in Path(spec).name and not Path(spec).exists()
+
+
+def _proc_regex(name, star=r"\d+"):
+    """A regex of a file name with ``%`` as the processor number (a group) and ``*`` as
+    ``star``."""
+    out = ""
+    for ch in name:
+        out += {"%": r"(\d+)", "*": star}.get(ch, re.escape(ch))
+    return re.compile(out + "$")
+
+
+def processor_files(pattern) -> list:
+    """The files of a per-processor name in processor order, checked to be 0 .. P-1."""
+    pattern = Path(pattern)
+    if pattern.name.count("%") != 1:
+        raise InputError(f"{pattern}: a per-processor dump name holds one '%' (LAMMPS replaces "
+                         f"it with the processor number)")
+    rx = _proc_regex(pattern.name)
+    found = {}
+    for f in glob.glob(str(pattern.parent / glob.escape(pattern.name).replace("%", "*"))):
+        m = rx.match(Path(f).name)
+        if m and Path(f).is_file():
+            found[int(m.group(1))] = Path(f)
+    if not found:
+        raise InputError(f"{pattern}: no per-processor file matches this name (the '%' stands "
+                         f"for the processor number 0, 1, ...)")
+    missing = sorted(set(range(max(found) + 1)) - set(found))
+    if missing:
+        raise InputError(f"{pattern}: the file of processor {missing[0]} is missing (found "
+                         f"{len(found)} files, processors up to {max(found)}); expected "
+                         f"processors 0 .. P-1")
+    return [found[k] for k in sorted(found)]
+
+
+def _processor_groups(spec):
+    """The per-step ``%`` names of a pattern with both ``*`` and ``%`` (``atoms.*.%.dump``)."""
+    pattern = Path(spec)
+    rx = _proc_regex(pattern.name, star=r".*?")
+    names = set()
+    for f in glob.glob(str(pattern.parent / pattern.name.replace("%", "*"))):
+        m = rx.match(Path(f).name)
+        if m:
+            a, b = m.span(1)
+            names.add(str(pattern.parent / (Path(f).name[:a] + "%" + Path(f).name[b:])))
+    if not names:
+        raise InputError(f"{spec}: no per-processor file matches this pattern")
+    return [Path(n) for n in sorted(names, key=natural_key)]
 
 
 def natural_key(path) -> list:
@@ -49,6 +103,8 @@ def expand(spec, what="path"):
             raise InputError(f"{what}: the list of files is empty")
         return _same_run(sorted(files, key=natural_key), what) if len(files) > 1 else files
     p = Path(spec)
+    if is_processor_pattern(p) and _GLOB.search(p.name):
+        return _processor_groups(p)       # one '%' name per step
     if p.exists() or not _GLOB.search(str(spec)):
         return [p]
     files = sorted((Path(f) for f in glob.glob(str(spec))), key=natural_key)

@@ -70,33 +70,39 @@ class Reader:
     """
 
     format_name = None
+    reads_processor_files = False   # True: reads per-processor dumps ('%' in the names)
 
     def __init__(self, path, contacts=None, walls=None, **options):
-        self.path = Path(path)
-        if not self.path.exists():
-            raise InputError(f"{self.path}: no such file")
-        self.contacts_path = Path(contacts) if contacts not in (None, "infer") else None
-        if self.contacts_path is not None and not self.contacts_path.exists():
-            raise InputError(f"{self.contacts_path}: no such file")
+        self.path = self._given(path)
+        self.contacts_path = self._given(contacts) if contacts not in (None, "infer") else None
         self.walls = walls
-        self.walls_path = Path(walls) if isinstance(walls, (str, Path)) and walls != "infer" \
-            else None
-        if self.walls_path is not None and not self.walls_path.exists():
-            raise InputError(f"{self.walls_path}: no such file")
+        self.walls_path = self._given(walls) if isinstance(walls, (str, Path)) \
+            and walls != "infer" else None
         if options:
             raise InputError(unknown_options_message(type(self), options))
-        for f in (self.path, self.contacts_path, self.walls_path):
-            if f is not None and f.is_dir():
-                raise InputError(f"{f}: is a directory, expected a file")
-        # compressed files (.gz, .bz2, .xz, .zst) are read through a decompressed copy
-        self.path = plain_path(self.path)
-        if self.contacts_path is not None:
-            self.contacts_path = plain_path(self.contacts_path)
-        if self.walls_path is not None:
-            self.walls_path = plain_path(self.walls_path)
         self.options = options
         self._n = None
         self.infer_walls = None     # set by stressgrid.open for walls="infer": planes/box/faces
+
+    def _given(self, path) -> Path:
+        """A file the user named, checked; a compressed one (.gz, .bz2, .xz, .zst) is read
+        through its decompressed copy. A per-processor name (``atoms.%.dump``) stays a name:
+        the readers that take them (``reads_processor_files = True``) read its files."""
+        from ._series import is_processor_pattern, processor_files
+
+        p = Path(path)
+        if is_processor_pattern(p):
+            if not self.reads_processor_files:
+                raise InputError(f"{p}: no such file (a '%' in a dump name stands for the "
+                                 f"processor number in LAMMPS and LIGGGHTS dumps; format "
+                                 f"'{self.format_name}' has no per-processor files)")
+            processor_files(p)          # an InputError when no file or a processor is missing
+            return p
+        if not p.exists():
+            raise InputError(f"{p}: no such file")
+        if p.is_dir():
+            raise InputError(f"{p}: is a directory, expected a file")
+        return plain_path(p)
 
     # -- what a subclass provides
     def _count_frames(self) -> int:

@@ -13,6 +13,7 @@ radius``.
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import weakref
 from pathlib import Path
@@ -165,17 +166,44 @@ def normalise_computes(computes, script):
 
 
 class _Dump:
-    """A text dump with its frame index."""
+    """A text dump with its frame index; for a per-processor name (``atoms.%.dump``), the files
+    of every processor, whose pieces of frame k are read as one frame (``merged``)."""
 
     def __init__(self, path):
+        from ._compressed import plain_path
+        from ._series import is_processor_pattern, processor_files
+
         self.path = Path(path)
-        self.index = _text.index_frames(self.path)
+        self.merged = is_processor_pattern(self.path)
+        self.parts = [plain_path(f) for f in processor_files(self.path)] if self.merged \
+            else [self.path]
+        self.indexes = [_text.index_frames(f) for f in self.parts]
+        self.index = self.indexes[0]
+        for f, ix in zip(self.parts[1:], self.indexes[1:]):
+            if len(ix[0]) != len(self.index[0]):
+                raise ReadError(f, f"has {len(ix[0])} frames but {self.parts[0].name} has "
+                                   f"{len(self.index[0])}", expected="the same frames in the "
+                                                                    "file of every processor")
 
     def __len__(self):
         return len(self.index[0])
 
     def frame(self, k):
-        return _text.read_dump_frame(self.path, self.index, k)
+        first = _text.read_dump_frame(self.parts[0], self.index, k)
+        if not self.merged:
+            return first
+        pieces = [first]
+        for f, ix in zip(self.parts[1:], self.indexes[1:]):
+            piece = _text.read_dump_frame(f, ix, k)
+            if (piece.step, piece.kind, piece.names) != (first.step, first.kind, first.names):
+                raise ReadError(f, f"frame {k} is timestep {piece.step} with columns "
+                                   f"{' '.join(piece.names)}, but processor 0's is timestep "
+                                   f"{first.step} with {' '.join(first.names)}",
+                                expected="the same timestep and columns in every processor's "
+                                         "file")
+            pieces.append(piece)
+        data = np.concatenate([q.data for q in pieces])
+        return dataclasses.replace(first, n=len(data), data=data)
 
 
 def open_dumps(reader, contact_label, wall_label):
@@ -296,6 +324,8 @@ def match_rows(ids, wanted, path, what, line=None, first_line=None):
 class LammpsReader(Reader):
     """LAMMPS dumps: atoms, pair/local contacts and fix wall/gran contact arrays."""
 
+    reads_processor_files = True
+
     def __init__(self, path, contacts=None, walls=None, units="si", computes=None, input=None,
                  normal_only=False, wall_point="lever_arm", gravity=None, **options):
         super().__init__(path, contacts, walls, **options)
@@ -329,8 +359,9 @@ class LammpsReader(Reader):
         :class:`stressgrid.io.FrameStream`): memory holds the atoms and one chunk of contacts."""
         from .base import _chunk_rows
 
-        if self.infer_walls is not None:
-            return super().stream(frame, chunk_rows)     # walls inferred from whole frames
+        if self.infer_walls is not None or (self.pairs is not None and self.pairs.merged):
+            # walls inferred from whole frames; per-processor pieces merged into whole frames
+            return super().stream(frame, chunk_rows)
         return self._build(self._index(frame), stream_rows=_chunk_rows(chunk_rows))
 
     def _build(self, k, stream_rows=None):

@@ -158,7 +158,10 @@ def _script_facts(script):
 
 
 def _first_data_line(dump, k):
-    """1-based file line of the first row of frame k of a dump."""
+    """1-based file line of the first row of frame k of a dump (None for the pieces of several
+    processors' files: an error then names the row)."""
+    if dump.merged:
+        return None
     offsets, lines = dump.index
     with open(dump.path, "rb") as fh:
         fh.seek(int(offsets[k]))
@@ -185,6 +188,8 @@ def _int_column(values, path, name, names, first_line):
                              "keywords=/wall_keywords= or input= map the c_ID[k] columns)")
 class LiggghtsReader(Reader):
     """LIGGGHTS dumps: atoms, pair/gran/local contacts and wall/gran/local mesh-wall contacts."""
+
+    reads_processor_files = True
 
     def __init__(self, path, contacts=None, walls=None, keywords=None, wall_keywords=None,
                  input=None, units="si", gravity=None, wall_point="surface", **options):
@@ -357,8 +362,8 @@ class LiggghtsReader(Reader):
         :class:`stressgrid.FrameStream`): memory holds the atoms and one chunk of contacts."""
         from .base import _chunk_rows
 
-        if self.infer_walls is not None:
-            return super().stream(frame, chunk_rows)
+        if self.infer_walls is not None or (self.pairs is not None and self.pairs.merged):
+            return super().stream(frame, chunk_rows)     # whole frames
         return self._build(self._index(frame), stream_rows=_chunk_rows(chunk_rows))
 
     def _build(self, k, stream_rows=None):
