@@ -615,6 +615,8 @@ def cmd_info(args):
               f"{100 * ck['held_by_walls']:.0f} % of the unbalanced force is on particles at "
               f"the faces of the packing. Give the wall contacts (--walls FILE), or infer them "
               f"from the force balance: --walls infer --box {box}")
+    if src.get("walls_hint") and not snap.has_wall_contacts:
+        print(f"           {src['walls_hint']}")
     if "residual" in ck:
         print(f"           force balance against the data's accelerations: residual "
               f"{ck['residual']:.3g} x weight" + ("  <- wall contacts missing?"

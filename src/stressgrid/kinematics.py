@@ -61,10 +61,11 @@ def contact_sums(snap):
 
 def _check_walls_known(snap):
     if snap.meta.get("walls") and not snap.has_wall_contacts:
+        hint = snap.meta.get("source", {}).get("walls_hint")
         raise InputError(
             "derived kinematics need every force on each particle, but this system has walls "
             "and no wall contacts were given (give wall contacts, infer them with walls='infer', "
-            "or use kinematics='data')")
+            "or use kinematics='data')" + (f"; {hint}" if hint else ""))
 
 
 def kinematics(snap, mode: str = "auto"):

@@ -138,7 +138,7 @@ def column_names(keywords, wall=False, n_columns=None, where="keywords"):
 def _script_facts(script):
     """Gravity (3-vector, script units; a message when unreadable) and mesh names of fix
     wall/gran, from an input script (``include`` followed, variables substituted)."""
-    facts = {"gravity": None, "meshes": None, "wall_fix": False}
+    facts = {"gravity": None, "meshes": None, "wall_fix": False, "primitives": []}
     cmds = commands(script)
     try:
         g = script_gravity(cmds, "gravity= (CLI --gravity)")
@@ -154,7 +154,56 @@ def _script_facts(script):
                     facts["meshes"] = w[w.index("meshes") + 1:w.index("meshes") + 1 + n]
                 except (ValueError, IndexError):
                     pass
+            if "primitive" in w:
+                facts["primitives"].append(_primitive(w))
     return facts
+
+
+_PRIMITIVE_ARGS = {"xplane": 1, "yplane": 1, "zplane": 1,
+                   "xcylinder": 3, "ycylinder": 3, "zcylinder": 3}
+
+
+def _primitive(w):
+    """``(fix ID, style, numbers, store_force)`` of ``fix ID group wall/gran ... primitive type
+    T <style> <args> ... [store_force yes]``; style None when it is one stressgrid does not
+    rebuild contact points for."""
+    at = w.index("primitive") + 1
+    if at + 1 < len(w) and w[at] == "type":
+        at += 2
+    style = w[at] if at < len(w) else None
+    nums = None
+    if style in _PRIMITIVE_ARGS:
+        try:
+            nums = [float(v) for v in w[at + 1:at + 1 + _PRIMITIVE_ARGS[style]]]
+        except ValueError:
+            nums = None
+    if nums is None or len(nums) != _PRIMITIVE_ARGS.get(style, -1):
+        style = None
+    store = any(a == "store_force" and b == "yes" for a, b in zip(w, w[1:]))
+    return w[1], style, nums, store
+
+
+def primitive_contacts(x, radius, style, nums, rows, wall_point):
+    """Contact points of particles ``rows`` with a primitive wall: the nearest point of the plane
+    or cylinder surface, or (``wall_point="lever_arm"``) the point at r - overlap/2 from the
+    centre towards it."""
+    axis = "xyz".index(style[0])
+    xs = x[rows]
+    point = xs.copy()
+    if style.endswith("plane"):
+        point[:, axis] = nums[0]
+    else:
+        others = [a for a in range(3) if a != axis]
+        d = xs[:, others] - np.asarray(nums[1:])
+        dist = np.linalg.norm(d, axis=1)
+        point[:, others] = np.asarray(nums[1:]) + d * (nums[0] / np.where(dist > 0, dist, 1.0)
+                                                       )[:, None]
+    if wall_point == "lever_arm":
+        d = point - xs
+        dist = np.linalg.norm(d, axis=1)
+        arm = radius[rows] - 0.5 * (radius[rows] - dist)      # r - delta/2
+        point = xs + d * (arm / np.where(dist > 0, dist, 1.0))[:, None]
+    return point
 
 
 def _first_data_line(dump, k):
@@ -208,6 +257,7 @@ class LiggghtsReader(Reader):
             facts = _script_facts(self.script)
         self.meshes = facts["meshes"]
         self.script_has_walls = facts["wall_fix"]
+        self.primitives = facts["primitives"]
         if gravity is not None:
             self.gravity = gravity
         elif isinstance(facts["gravity"], str):
@@ -387,6 +437,8 @@ class LiggghtsReader(Reader):
             walls = self._walls(k, af, ids, x, radius, period)
             source["wall_points"] = self.wall_point
             source["wall_label"] = "mesh ID (order of fix wall/gran ... meshes, from 0)"
+        if self.primitives:
+            walls = self._primitive_walls(af, ids, x, radius, walls, source)
         if self.meshes is not None:
             source["mesh_names"] = list(self.meshes)
         if self.script is not None:
@@ -437,6 +489,47 @@ class LiggghtsReader(Reader):
                "fx": f[:, 0], "fy": f[:, 1], "fz": f[:, 2], "overlap": overlap,
                "nx": n[:, 0], "ny": n[:, 1], "nz": n[:, 2]}
         return out, how
+
+    def _primitive_walls(self, af, ids, x, radius, walls, source):
+        """Wall contacts of ``fix wall/gran ... primitive ... store_force yes`` walls from the
+        per-atom force columns ``f_force_<ID>[1..3]`` of the atoms dump (the force on each
+        particle by that wall, summed over its contacts), added to ``walls``."""
+        u = _dims(self.units)
+        tables = [] if walls is None else [walls]
+        first_label = len(self.meshes) if self.meshes else 0
+        names = []
+        missing = [fid for fid, *_ in self.primitives
+                   if not all(f"f_force_{fid}[{k}]" in af.names for k in (1, 2, 3))]
+        if missing:
+            fid = missing[0]
+            hint = (f"fix {fid} is a primitive wall: add 'store_force yes' to it and dump "
+                    f"f_force_{fid}[1] f_force_{fid}[2] f_force_{fid}[3] in the atoms dump, or "
+                    f"infer the wall contacts (CLI: --walls infer --box ...)")
+            if tables or len(missing) < len(self.primitives):
+                # some walls given, this one not: the wall set would be silently incomplete
+                raise ReadError(self.path, f"no wall force columns for fix {fid} ({hint})",
+                                expected=f"f_force_{fid}[1..3] like the other walls'")
+            source["walls_hint"] = hint
+            return None
+        for n, (fid, style, nums, store) in enumerate(self.primitives):
+            cols = [f"f_force_{fid}[{k}]" for k in (1, 2, 3)]
+            if style is None:
+                raise ReadError(self.path, f"fix {fid}: a primitive wall whose shape stressgrid "
+                                           f"does not rebuild contact points for",
+                                expected="xplane/yplane/zplane V or x/y/zcylinder R C1 C2")
+            f = np.column_stack([af.column(c) for c in cols]) * u["force"]
+            rows = np.flatnonzero(np.any(f != 0.0, axis=1))
+            point = primitive_contacts(x, radius, style, [v * u["length"] for v in nums], rows,
+                                       self.wall_point)
+            tables.append({"i": ids[rows], "wall": np.full(len(rows), first_label + n),
+                           "cx": point[:, 0], "cy": point[:, 1], "cz": point[:, 2],
+                           "fx": f[rows, 0], "fy": f[rows, 1], "fz": f[rows, 2]})
+            names.append(fid)
+        source["primitive_walls"] = {first_label + n: fid for n, fid in enumerate(names)}
+        source["wall_points"] = self.wall_point
+        if len(tables) == 1:
+            return tables[0]
+        return {c: np.concatenate([t[c] for t in tables]) for c in tables[0]}
 
     def _walls(self, k, af, ids, x, radius, period):
         u = _dims(self.units)
