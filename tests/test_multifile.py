@@ -147,3 +147,17 @@ def test_movie_frames_share_the_colour_scale_given(per_step, tmp_path, monkeypat
                         str(movie), "--vmin", "-500", "--vmax", "0"], capture_output=True)
     assert r.returncode == 0, r.stderr.decode()
     assert len(list(movie.glob("frame_*.png"))) == 3
+
+
+def test_mercury_multiple_files_series(tmp_path):
+    """MercuryDPM's MULTIPLE_FILES output: run.data.0000, run.data.0001, ... with run.fstat.0000
+    ...; the numbered extension does not hide the format (it is sniffed from the content)."""
+    mercury = Path(__file__).resolve().parent / "data" / "mercury"
+    for n in range(3):
+        for kind in ("data", "fstat"):
+            (tmp_path / f"run.{kind}.{n:04d}").write_bytes((mercury / f"run.{kind}").read_bytes())
+    with sg.open(str(tmp_path / "run.data.*"), contacts=str(tmp_path / "run.fstat.*"),
+                 density=2650) as run:
+        assert len(run) == 3 and run.format_name == "mercury"
+        one = sg.read(mercury / "run.data", contacts=mercury / "run.fstat", density=2650)
+        assert sg.stress(run[2], "bagi").tobytes() == sg.stress(one, "bagi").tobytes()

@@ -253,6 +253,13 @@ def _options(args):
     if args.cell is not None:
         options["cell"] = tuple(_floats(args.cell, 3, "--cell"))
         flags["cell"] = "--cell"
+    if args.periodic is not None:
+        axes = args.periodic.replace(",", "").strip().lower()
+        if not axes or set(axes) - set("xyz") or len(set(axes)) != len(axes):
+            raise UsageError(f"--periodic: got {args.periodic!r}, expected the periodic axes, "
+                             f"e.g. x or x,z")
+        options["periodic"] = axes
+        flags["periodic"] = "--periodic"
     first = Path(args.input) if isinstance(args.input, (str, Path)) else None
     if flags and first is not None and first.is_file():
         from stressgrid.io._compressed import plain_path
@@ -289,7 +296,7 @@ def _flags_of(known):
     names = {"units": "--units", "input": "--script", "density": "--density",
              "mapping": "--mapping", "gravity": "--gravity", "keywords": "--keywords",
              "wall_keywords": "--wall-keywords", "wall_names": "--wall-names",
-             "computes": "--computes", "cell": "--cell"}
+             "computes": "--computes", "cell": "--cell", "periodic": "--periodic"}
     return ", ".join(names[k] for k in known if k in names)
 
 
@@ -720,6 +727,10 @@ def _input_args(p):
                    help="MercuryDPM: a name for each wall index, in order")
     p.add_argument("--cell", metavar="LX,LY,LZ",
                    help="YADE: the periodic cell's edge lengths, when the export lacks them")
+    p.add_argument("--periodic", metavar="AXES",
+                   help="MercuryDPM: the periodic axes, e.g. x or x,z (default: the "
+                        "PeriodicBoundary lines of the run's .restart file, if any); LAMMPS and "
+                        "LIGGGHTS dumps say it themselves (pp bounds)")
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
 
 

@@ -328,6 +328,87 @@ def _density_of(density, species, path, first_line):
     return rho
 
 
+def _periodic_axes(periodic, data_path):
+    """``(lo, hi) or None per axis`` spec: 3 bools from ``"xz"``, a sequence of 3 bools, or the
+    .restart file's ``PeriodicBoundary`` lines (with their distances) when ``periodic`` is None."""
+    if periodic is None:
+        restart = Path(str(data_path)).with_suffix(".restart")
+        return _restart_periodic(restart) if restart.exists() else None
+    if isinstance(periodic, str):
+        axes = periodic.replace(",", "").lower()
+        if not axes or set(axes) - set("xyz"):
+            raise InputError(f"periodic: got {periodic!r}, expected the periodic axes, e.g. 'x' "
+                             f"or 'xz' (CLI --periodic x,z)")
+        return {"xyz".index(a): None for a in axes}
+    try:
+        flags = [bool(b) for b in periodic]
+    except TypeError:
+        flags = []
+    if len(flags) != 3:
+        raise InputError(f"periodic: got {periodic!r}, expected axes such as 'xz' or 3 booleans")
+    return {a: None for a in range(3) if flags[a]} or None
+
+
+def _restart_periodic(restart):
+    """``{axis: (left, right)}`` from the ``PeriodicBoundary ... normal nx ny nz ...
+    distanceLeft l distanceRight r`` lines of a MercuryDPM .restart file."""
+    out = {}
+    with open(restart, "r", errors="replace") as fh:
+        for n, line in enumerate(fh, 1):
+            w = line.split()
+            if not w or w[0] != "PeriodicBoundary":
+                continue
+            try:
+                normal = [float(v) for v in w[w.index("normal") + 1:w.index("normal") + 4]]
+                left = float(w[w.index("distanceLeft") + 1])
+                right = float(w[w.index("distanceRight") + 1])
+            except (ValueError, IndexError):
+                raise ReadError(restart, "a PeriodicBoundary line without normal, "
+                                         "distanceLeft and distanceRight", line=n,
+                                expected="PeriodicBoundary id K normal nx ny nz ... distanceLeft "
+                                         "l distanceRight r ...") from None
+            axis = int(np.argmax(np.abs(normal)))
+            if sorted(np.abs(normal)) != [0.0, 0.0, 1.0]:
+                raise ReadError(restart, f"a PeriodicBoundary with normal {normal}; stressgrid "
+                                         f"reads periodic boundaries along x, y or z only",
+                                line=n, expected="normal 1 0 0, 0 1 0 or 0 0 1")
+            out[axis] = (left, right) if normal[axis] > 0 else (-right, -left)
+    return out or None
+
+
+def _ghosts(arr, keep, axes, lo, hi, path, first_line):
+    """Row of the real particle of every .data row (itself when real), and the mask of ghosts:
+    rows outside [lo, hi) on a periodic axis, matched to the real row at their position less
+    whole periods."""
+    from scipy.spatial import cKDTree
+
+    x = arr[:, :3]
+    period = np.zeros(3)
+    outside = np.zeros(len(arr), bool)
+    for a in axes:
+        period[a] = hi[a] - lo[a]
+        outside |= (x[:, a] < lo[a]) | (x[:, a] >= hi[a])
+    ghost = keep & outside
+    real = np.flatnonzero(keep & ~outside)
+    real_of = np.full(len(arr), -1, np.int64)
+    real_of[keep] = np.flatnonzero(keep)
+    g = np.flatnonzero(ghost)
+    if g.size:
+        safe = np.where(period > 0, period, 1.0)
+        wrapped = np.where(period > 0, lo + np.mod(x - lo, safe), x)
+        dist, hit = cKDTree(wrapped[real]).query(wrapped[g])
+        tol = 1e-9 * float(period.max())
+        bad = np.flatnonzero(dist > tol)
+        if bad.size:
+            r = int(g[bad[0]])
+            raise ReadError(path, f"particle row {r} lies outside the domain on a periodic axis "
+                                  f"but no particle sits one period away (a periodic ghost "
+                                  f"without its real particle)", line=first_line + r,
+                            expected="the real particle of each periodic ghost in the snapshot")
+        real_of[g] = real[hit]
+    return real_of, ghost, period
+
+
 @register_reader("mercury", extensions=(".data",), sniff=sniff_data,
                  description="MercuryDPM .data (3-D format 14; density= required) + contacts=: "
                              ".fstat (pairs written twice, walls j<0)")
@@ -338,12 +419,23 @@ class MercuryReader(Reader):
     not record it; default (0, 0, -9.81)), ``unpaired`` ("error": every pair row must have its
     mirror row, as in a run without fixed particles or periodic ghosts; "keep": accept single
     rows, each giving the force on its first particle), ``wall_names`` (a sequence or mapping from
-    wall index to a label; default the index).
+    wall index to a label; default the index), ``periodic`` (the periodic axes, e.g. ``"x"`` or
+    ``"xz"``, with the period from the .data header's domain; default: the ``PeriodicBoundary``
+    lines of ``<name>.restart`` beside the .data file when it exists, else none).
+
+    Periodic runs: a serial MercuryDPM writes its periodic ghosts (copies of particles near a
+    periodic face, shifted by one period) as .data rows of their own, and a contact of a real
+    particle with a ghost as one .fstat row naming the ghost. The reader takes the particles
+    outside the domain on a periodic axis as ghosts, maps each to its real particle (the one at
+    its position less whole periods), and reads the contact as one between real particles, its
+    branch vector by the minimum image.
     """
 
     def __init__(self, path, contacts=None, walls=None, density=None,
-                 gravity=(0.0, 0.0, -9.81), unpaired="error", wall_names=None, **options):
+                 gravity=(0.0, 0.0, -9.81), unpaired="error", wall_names=None, periodic=None,
+                 **options):
         super().__init__(path, contacts, walls, **options)
+        self.periodic = _periodic_axes(periodic, self.path)
         if walls is not None:
             raise InputError("walls=: MercuryDPM wall contacts are the .fstat rows with j < 0; "
                              "pass the .fstat file as contacts= only")
@@ -378,6 +470,13 @@ class MercuryReader(Reader):
         keep = np.ones(n, bool)
         if arr.shape[1] == 16:
             keep = (arr[:, 14] == 0) & (arr[:, 15] == 0)
+        self._real_of = None
+        if self.periodic:
+            lo, hi = self._periodic_box(k)
+            self._real_of, ghost, self._period = _ghosts(arr, keep, self.periodic, lo, hi,
+                                                         self.path, first_line)
+            self._n_ghosts = int(ghost.sum())
+            keep = keep & ~ghost
         rho = _density_of(self.density, arr[:, 13], self.path, first_line)
         r = arr[:, 6]
         particles = {"id": index[keep], "x": arr[keep, 0], "y": arr[keep, 1], "z": arr[keep, 2],
@@ -385,6 +484,19 @@ class MercuryReader(Reader):
                      "wx": arr[keep, 10], "wy": arr[keep, 11], "wz": arr[keep, 12],
                      "radius": r[keep], "mass": rho[keep] * 4.0 / 3.0 * np.pi * r[keep] ** 3}
         return particles, arr, keep, first_line
+
+    def _periodic_box(self, k):
+        """The domain, with the periodic axes' bounds from the .restart file where it gives
+        them, else from the .data header."""
+        lo, hi = (np.array(v, dtype=float) for v in self.data.domains[k])
+        for a, bounds in self.periodic.items():
+            if bounds is not None:
+                lo[a], hi[a] = bounds
+            if not hi[a] > lo[a]:
+                raise ReadError(self.path, f"snapshot {k}: the domain along {'xyz'[a]} is "
+                                           f"{lo[a]:g}..{hi[a]:g}, which gives no period",
+                                expected="xmin < xmax on a periodic axis (the header's domain)")
+        return lo, hi
 
     # ------------------------------------------------------------------ contacts
     def _contacts(self, k, arr, keep):
@@ -428,6 +540,11 @@ class MercuryReader(Reader):
         f_row = fn[:, None] * nrm + ft[:, None] * tan   # pairs: force on the row's particle i
         wall = j < 0
         pair = ~wall
+        if self._real_of is not None:
+            # a contact with a periodic ghost is one with the ghost's real particle; rows owned
+            # by a ghost repeat the real particle's row (see the class docstring)
+            mapped = self._real_of[np.where(pair, j, 0)]
+            j = np.where(pair & keep[i] & (mapped >= 0), mapped, j)
         # rows owned by dropped (MPI / periodic ghost) particles belong to another process
         owner_real = keep[i]
         partner_ghost = pair & owner_real & ~keep[np.where(pair, j, 0)]
@@ -462,7 +579,8 @@ class MercuryReader(Reader):
             raise ReadError(p, f"the contact {int(i[a_rows[g]])}->{int(j[a_rows[g]])} is "
                                f"written twice the same way round", line=int(line_no[b_rows[g]]),
                             expected="the second row of a pair as I->P (indices swapped)")
-        self._check_mirrors(p, a_rows, b_rows, c, fn, ft, overlap, nrm, tan, line_no)
+        self._check_mirrors(p, a_rows, b_rows, c, fn, ft, overlap, nrm, tan, line_no,
+                            None if self._real_of is None else self._period)
         one = np.flatnonzero(count == 1)
         single = pr[order[start[one]]]
         if single.size and self.unpaired == "error":
@@ -470,7 +588,8 @@ class MercuryReader(Reader):
             raise ReadError(p, f"the contact row {int(i[r])}->{int(j[r])} has no mirror row "
                                f"{int(j[r])}->{int(i[r])}", line=int(line_no[r]),
                             expected="two rows per pair (unpaired='keep' accepts single rows, "
-                                     "as written for fixed particles and periodic ghosts)")
+                                     "as written for fixed particles; a periodic run needs "
+                                     "periodic='x' or the like, CLI --periodic x)")
         # keep the row whose first index is the lower one (readNextFStatFile keeps I >= P)
         first_rows = np.where(i[a_rows] < i[b_rows], a_rows, b_rows)
         kept = np.sort(np.concatenate((first_rows, single)))
@@ -500,13 +619,18 @@ class MercuryReader(Reader):
         return contacts, walls, info
 
     @staticmethod
-    def _check_mirrors(p, a, b, c, fn, ft, overlap, nrm, tan, line_no):
-        """The I->P row must repeat the P->I row with n and t reversed."""
+    def _check_mirrors(p, a, b, c, fn, ft, overlap, nrm, tan, line_no, period=None):
+        """The I->P row must repeat the P->I row with n and t reversed (the contact points of a
+        contact across a periodic face may differ by whole periods)."""
         if not len(a):
             return
         scale = np.maximum(np.abs(fn[a]) + np.abs(ft[a]), np.finfo(float).tiny)
+        dc = c[a] - c[b]
+        if period is not None:
+            safe = np.where(period > 0, period, 1.0)
+            dc = dc - np.where(period > 0, period * np.round(dc / safe), 0.0)
         checks = (
-            ("contact point", np.abs(c[a] - c[b]).max(axis=1),
+            ("contact point", np.abs(dc).max(axis=1),
              1e-9 * np.maximum(np.abs(c[a]).max(axis=1), 1e-300)),
             ("f_n", np.abs(fn[a] - fn[b]), 1e-9 * scale),
             ("|f_t|", np.abs(ft[a] - ft[b]), 1e-9 * scale),
@@ -539,10 +663,13 @@ class MercuryReader(Reader):
     # ------------------------------------------------------------------ frame
     def _read_frame(self, k):
         particles, arr, keep, _ = self._particles(k)
-        lo, hi = self.data.domains[k]
+        lo, hi = self._periodic_box(k) if self.periodic else self.data.domains[k]
         meta = {"time": self.data.times[k]}
         if np.all(hi > lo):
             meta["domain"] = (lo, hi)
+        if self.periodic:
+            meta["domain"] = (lo, hi)
+            meta["periodic"] = tuple(a in self.periodic for a in range(3))
         source = {"format": "mercury", "files": [display_name(f) for f in (self.path, self.contacts_path)
                                                   if f is not None], "frame": k,
                   "ids": "0-based row index in the .data snapshot"}
@@ -553,6 +680,8 @@ class MercuryReader(Reader):
             meta["walls"] = bool(len(walls["i"]))
         if arr.shape[1] == 16:
             source["dropped_ghost_rows"] = int((~keep).sum())
+        if self.periodic:
+            source["periodic_ghost_rows"] = self._n_ghosts
         meta["source"] = source
         return self._snapshot(particles, contacts, walls,
                               f" (snapshot {k}, t = {self.data.times[k]:.10g})",
