@@ -26,6 +26,16 @@ def same_snapshot(a, b):
             np.testing.assert_array_equal(x, y, err_msg=name)
 
 
+def same_stresses(a, b, tol):
+    """Every formula's stress (derived kinematics) of ``a`` equals ``b``'s, to ``tol`` of the
+    largest component."""
+    for name in sg.FORMULAS:
+        ours = sg.stress(a, name, kinematics="derived")
+        ref = sg.stress(b, name, kinematics="derived")
+        np.testing.assert_allclose(ours, ref, rtol=0, atol=tol * np.abs(ref).max(),
+                                   err_msg=name)
+
+
 def check_reader(path, tmp_path, n_frames=None, **kwargs):
     with sg.open(path, **kwargs) as reader:
         n = len(reader)

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 import stressgrid as sg
+from reader_contract import same_stresses
 
 PEER = Path(__file__).resolve().parent / "data" / "lammps_peer"
 EXE = str(Path(sys.executable).with_name("stressgrid"))
@@ -126,11 +127,7 @@ def test_periodic_ghosts_are_the_real_contacts(lammps, tmp_path):
         assert snap.meta["periodic"] == (True, False, True)
         assert snap.meta["source"]["periodic_ghost_rows"] == n_ghosts
         np.testing.assert_allclose(snap.mass.sum(), lammps.mass.sum(), rtol=1e-9)
-        for name in sg.FORMULAS:
-            ours = sg.stress(snap, name, kinematics="derived")
-            ref = sg.stress(lammps, name, kinematics="derived")
-            np.testing.assert_allclose(ours, ref, rtol=0, atol=1e-8 * np.abs(ref).max(),
-                                       err_msg=name)
+        same_stresses(snap, lammps, 1e-8)
 
 
 def test_without_the_periodic_axes_the_ghost_rows_are_refused(lammps, tmp_path):

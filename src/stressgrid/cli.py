@@ -193,7 +193,8 @@ def _load(args):
 def _open_input(args):
     from stressgrid.io import open as _open
 
-    return _open(args.input, format=args.format, contacts=args.contacts, walls=args.walls,
+    walls = True if args.walls == "bodies" else args.walls      # YADE: non-sphere bodies
+    return _open(args.input, format=args.format, contacts=args.contacts, walls=walls,
                  **_options(args))
 
 
@@ -253,6 +254,9 @@ def _options(args):
     if args.cell is not None:
         options["cell"] = tuple(_floats(args.cell, 3, "--cell"))
         flags["cell"] = "--cell"
+    if args.normal_only:
+        options["normal_only"] = True
+        flags["normal_only"] = "--normal-only"
     if args.periodic is not None:
         axes = args.periodic.replace(",", "").strip().lower()
         if not axes or set(axes) - set("xyz") or len(set(axes)) != len(axes):
@@ -296,7 +300,8 @@ def _flags_of(known):
     names = {"units": "--units", "input": "--script", "density": "--density",
              "mapping": "--mapping", "gravity": "--gravity", "keywords": "--keywords",
              "wall_keywords": "--wall-keywords", "wall_names": "--wall-names",
-             "computes": "--computes", "cell": "--cell", "periodic": "--periodic"}
+             "computes": "--computes", "cell": "--cell", "periodic": "--periodic",
+             "normal_only": "--normal-only"}
     return ", ".join(names[k] for k in known if k in names)
 
 
@@ -702,7 +707,11 @@ def _input_args(p):
                         "are the contact and wall files (the same as --contacts and --walls)")
     p.add_argument("--format", help="input format (see `stressgrid formats`)")
     p.add_argument("--contacts", help="contact file, when the format keeps contacts apart")
-    p.add_argument("--walls", help="wall-contact file, or 'infer' (with --box or planes)")
+    p.add_argument("--walls", help="wall-contact file, or 'infer' (with --box or planes), or "
+                                   "'bodies' (YADE: every body that is not a sphere is a wall)")
+    p.add_argument("--normal-only", dest="normal_only", action="store_true",
+                   help="read only normal contact forces (YADE VTKRecorder files, whose shear "
+                        "forces lack their direction; LAMMPS pair/local without p1 p2 p3)")
     p.add_argument("--box", help="x0,y0,z0,x1,y1,z1: the container for --walls infer")
     p.add_argument("--faces", help="which box faces are walls (default xlo,xhi,ylo,yhi,zlo)")
     p.add_argument("--units", choices=("si", "cgs", "micro", "nano"),

@@ -13,7 +13,7 @@ from os import PathLike
 from pathlib import Path
 
 from ..errors import InputError
-from . import hdf5, lammps, liggghts, mercury, paraellip3d, table, yade  # noqa: F401  (registers the built-in formats)
+from . import hdf5, lammps, liggghts, mercury, paraellip3d, table, yade, yade_vtk  # noqa: F401  (registers the built-in formats)
 from ._compressed import plain_path
 from ._series import MultiFileReader, expand, is_processor_pattern, processor_files
 from ._registry import register_reader, registry, resolve

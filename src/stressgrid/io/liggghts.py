@@ -251,7 +251,7 @@ class LiggghtsReader(Reader):
         self.wall_point = wall_point
         self.script = Path(input) if input is not None else None
         self.script_computes = {}
-        facts = {"gravity": None, "meshes": None, "wall_fix": False}
+        facts = {"gravity": None, "meshes": None, "wall_fix": False, "primitives": []}
         if self.script is not None:
             self.script_computes = parse_computes(self.script)   # InputError if unreadable
             facts = _script_facts(self.script)

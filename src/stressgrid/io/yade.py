@@ -268,12 +268,21 @@ class YadeReader(Reader):
             meta["source"].update(info)
         elif walls is not None:
             meta["source"]["note"] = "walls= given without contacts=: no wall contacts read"
-        if walls is not None:
+        notes, walls_missing = self._frame_notes()
+        meta["source"].update(notes)
+        walls = self.wall_map           # a subclass may find wall bodies in the contacts file
+        if walls is not None or walls_missing:
             meta["walls"] = True
-        if wall_contacts is None and walls is not None and self.contacts_path is not None:
+        if wall_contacts is None and walls is not None and self.contacts_path is not None \
+                and not walls_missing:
             wall_contacts = {}
         return self._snapshot(table, contacts, wall_contacts, gravity=self.gravity,
                               **meta)
+
+    def _frame_notes(self):
+        """Notes on the frame for meta["source"], and whether wall contacts are known to be
+        missing (the VTK reader drops interactions without contact points)."""
+        return {}, False
 
     # ------------------------------------------------------------------ particles
     def _particles(self):
