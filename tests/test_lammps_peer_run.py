@@ -139,3 +139,69 @@ def test_cli_reads_the_run_with_its_script(tmp_path):
 
     table = pd.read_csv(out)
     assert sorted(set(table["step"])) == list(STEPS) and len(table) == 2 * len(STEPS)
+
+
+def _movie_limits(monkeypatch, tmp_path, *extra):
+    """The colour limits of every --movie image of the run (through the CLI, in process)."""
+    from stressgrid.cli import main
+    from stressgrid.output import plots
+
+    limits = []
+    real = plots._save_figure
+
+    def keep(fig, p, overwrite, **kw):
+        limits.append(tuple(round(v, 9) for v in fig.axes[0].collections[0].get_clim()))
+        return real(fig, p, overwrite, **kw)
+
+    monkeypatch.setattr(plots, "_save_figure", keep)
+    movie = tmp_path / f"movie{len(extra)}"
+    code = main(["series", str(DATA / "atoms.*.%.dump.gz"), "--contacts",
+                 str(DATA / "pairs.*.%.dump.gz"), "--walls", str(DATA / "walls.*.%.dump.gz"),
+                 "--script", str(DATA / "in.periodic"), "--shape", "2x3x2", "--bounds",
+                 "0,0,0,0.0105,0.012,0.0105", "--frames", "1:", "--movie", str(movie),
+                 "--component", "yy", *extra])
+    assert code in (0, None)
+    assert len(list(movie.glob("frame_*.png"))) == 3
+    return limits
+
+
+def test_movie_images_share_one_colour_scale_by_default(monkeypatch, tmp_path):
+    shared = _movie_limits(monkeypatch, tmp_path)
+    assert len(shared) == 3 and len(set(shared)) == 1
+    own = _movie_limits(monkeypatch, tmp_path, "--own-scale")
+    assert len(set(own)) == 3
+    # the shared scale spans every image's own range
+    assert shared[0][0] <= min(o[0] for o in own) and shared[0][1] >= max(o[1] for o in own)
+
+
+def test_convert_to_a_paraview_series_with_wall_contacts(run, tmp_path):
+    import pyvista as pv
+
+    out = tmp_path / "bed.pvd"
+    r = subprocess.run([EXE, "convert", str(DATA / "atoms.*.%.dump.gz"), "--contacts",
+                        str(DATA / "pairs.*.%.dump.gz"), "--walls",
+                        str(DATA / "walls.*.%.dump.gz"), "--script", str(DATA / "in.periodic"),
+                        "--frames", "1:", "-o", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    text = out.read_text()
+    for k, step in zip(range(1, 4), STEPS[1:]):
+        for part, suffix in enumerate(("", "_contacts", "_walls")):
+            name = f"bed/bed_{k:06d}{suffix}.vtp"
+            assert f'timestep="{float(step)!r}" group="" part="{part}" file="{name}"' in text
+        snap = run[k]
+        walls = pv.read(tmp_path / f"bed/bed_{k:06d}_walls.vtp")
+        assert walls.n_cells == snap.n_wall_contacts
+        np.testing.assert_array_equal(walls.cell_data["force"], snap.wforce)
+        # the floor pushes up: compressive normal force, and the line ends on the floor
+        assert np.all(walls.cell_data["normal_force"] > 0)
+        np.testing.assert_allclose(walls.points[1::2, 1], snap.wpoint[:, 1])
+        contacts = pv.read(tmp_path / f"bed/bed_{k:06d}_contacts.vtp")
+        assert contacts.n_cells == snap.n_contacts
+    # a second run without --force leaves every file as it was
+    before = out.read_bytes()
+    r = subprocess.run([EXE, "convert", str(DATA / "atoms.*.%.dump.gz"), "-o", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode != 0 and "exists" in r.stderr and out.read_bytes() == before
+    r = subprocess.run([EXE, "convert", str(DATA / "atoms.*.%.dump.gz"), "--frames", "1:",
+                        "-o", str(tmp_path / "one.vtp")], capture_output=True, text=True)
+    assert r.returncode == 2 and "--frames: only for a series" in r.stderr

@@ -497,7 +497,7 @@ def cmd_plot(args):
 
 def cmd_series(args):
     from stressgrid._progress import Progress
-    from stressgrid.output.plots import plot_series, plot_slice
+    from stressgrid.output.plots import plot_series, plot_slice, slice_range
 
     out, plot, pvd = _targets(args, ("-o", args.output, (".csv",)),
                               ("--plot", args.plot, (".png",)), ("--pvd", args.pvd, (".pvd",)))
@@ -506,8 +506,14 @@ def cmd_series(args):
         bounds = args.bounds
     else:
         bounds = _bounds(args.bounds)
-    if (args.vmin is not None or args.vmax is not None) and not args.movie:
-        raise UsageError("--vmin/--vmax: only used with --movie (the slice images)")
+    if (args.vmin is not None or args.vmax is not None or args.own_scale) and not args.movie:
+        raise UsageError("--vmin/--vmax/--own-scale: only used with --movie (the slice images)")
+    if args.own_scale and (args.vmin is not None or args.vmax is not None):
+        raise UsageError("--own-scale: not with --vmin/--vmax (which set one scale for all)")
+    # without --vmin/--vmax the images share one scale: the range over every frame's slice,
+    # so they are drawn once every field is known
+    shared = args.movie and not args.own_scale and args.vmin is None and args.vmax is None
+    pending = []
     if args.vmin is not None and args.vmax is not None and not args.vmin < args.vmax:
         raise UsageError(f"--vmin {args.vmin:g} is not below --vmax {args.vmax:g}")
     movie = Path(args.movie) if args.movie else None
@@ -526,11 +532,17 @@ def cmd_series(args):
         if pvd is not None:
             field.to_vtk(vti_of(run_frame[k]), overwrite=args.force)
         if movie is not None:
-            plot_slice(field, movie / f"frame_{k:06d}.png", component=args.component,
-                       slice_=args.slice, overwrite=args.force, vmin=args.vmin, vmax=args.vmax,
-                       title=f"{args.formula} σ_{args.component}, frame {k}"
-                             + (f", t = {snap.meta['time']:.4g} s" if snap.meta.get("time")
-                                is not None else ""))
+            title = (f"{args.formula} σ_{args.component}, frame {run_frame[k]}"
+                     + (f", t = {snap.meta['time']:.4g} s" if snap.meta.get("time") is not None
+                        else ""))
+            if shared:
+                pending.append((k, field, title))
+            else:
+                picture(k, field, title, args.vmin, args.vmax)
+
+    def picture(k, field, title, vmin, vmax):
+        plot_slice(field, movie / f"frame_{run_frame[k]:06d}.png", component=args.component,
+                   slice_=args.slice, overwrite=args.force, vmin=vmin, vmax=vmax, title=title)
 
     comm = _mpi_world()
     rank, size = (comm.Get_rank(), comm.Get_size()) if comm is not None else (0, 1)
@@ -555,6 +567,19 @@ def cmd_series(args):
                       enabled=rank == 0) as bar:
             table = sg.series(frames, args.formula, shape, bounds=bounds, every=args.every,
                               progress=bar.update, on_field=draw, jobs=args.jobs, comm=comm)
+        if shared:
+            ranges = [r for r in (slice_range(f, args.component, args.slice)
+                                  for _, f, _ in pending) if r is not None]
+            lo = min((r[0] for r in ranges), default=np.inf)
+            hi = max((r[1] for r in ranges), default=-np.inf)
+            if comm is not None:            # every rank's frames share the scale
+                from mpi4py import MPI
+
+                lo = comm.allreduce(lo, op=MPI.MIN)
+                hi = comm.allreduce(hi, op=MPI.MAX)
+            scale = (lo, hi) if lo < hi else (None, None)
+            for k, f, title in pending:
+                picture(k, f, title, *scale)
     if table is None:           # an MPI rank other than 0: rank 0 writes
         return
     if args.frames is not None:     # the frame numbers of the run, not of the selection
@@ -646,39 +671,89 @@ def cmd_info(args):
               f"{wi['multi_wall']} particles on two walls")
 
 
+def _vtp_parts(base, snap):
+    """The VTK files of one frame: particles, contacts and (when there are any) wall contacts."""
+    parts = [base, base.with_name(base.stem + "_contacts.vtp")]
+    if snap is None or snap.has_wall_contacts:
+        parts.append(base.with_name(base.stem + "_walls.vtp"))
+    return parts
+
+
+def _write_vtp(snap, parts, overwrite):
+    from stressgrid.output.vtk import write_contacts, write_particles, write_wall_contacts
+
+    write_particles(snap, parts[0], overwrite=overwrite)
+    write_contacts(snap, parts[1], overwrite=overwrite)
+    if len(parts) > 2:
+        write_wall_contacts(snap, parts[2], overwrite=overwrite)
+
+
 def cmd_convert(args):
     from stressgrid._progress import Progress
     from stressgrid.io import table as table_io
+    from stressgrid.output import check_target
     from stressgrid.output.files import check_targets
-    from stressgrid.output.vtk import write_contacts, write_particles
 
     out = Path(args.output)
     suffix = out.suffix.lower()
-    if suffix in (".h5", ".hdf5"):
+    if args.frames is not None and suffix not in (".h5", ".hdf5", ".pvd"):
+        raise UsageError("--frames: only for a series (-o FILE.h5 or FILE.pvd); --frame picks "
+                         "the one frame of a .vtp or tables")
+    if suffix in (".h5", ".hdf5", ".pvd"):
         _targets(args, ("-o", out, None))
     elif suffix == ".vtp":
-        cpath = out.with_name(out.stem + "_contacts.vtp")
-        _targets(args, ("-o", out, None), ("-o", cpath, None))
+        _targets(args, *(("-o", f, None) for f in _vtp_parts(out, None)))
     elif suffix == "":
         if out.exists() and not out.is_dir():
             raise UsageError(f"-o: {out} is a file, expected a directory for the tables")
     else:
-        raise UsageError(f"-o: {out.name}: expected a .h5 file, a .vtp file or a directory "
-                         f"(tables)")
+        raise UsageError(f"-o: {out.name}: expected a .h5 file, a .pvd or .vtp file, or a "
+                         f"directory (tables)")
     with _open_input(args) as reader:
+        chosen = range(len(reader))
+        if args.frames is not None:
+            chosen = chosen[args.frames]
+            if not len(chosen):
+                raise UsageError(f"--frames: selects no frame of the {len(reader)}")
         if suffix in (".h5", ".hdf5"):
             with sg.FrameWriter(out, overwrite=args.force) as writer, \
-                    Progress(len(reader), "frames", "converting ") as bar:
-                for snap in reader:
-                    writer.append(snap)
+                    Progress(len(chosen), "frames", "converting ") as bar:
+                for k in chosen:
+                    writer.append(reader[k])
                     bar.update()
-            print(f"wrote {out} ({len(reader)} frames)", file=sys.stderr)
+            print(f"wrote {out} ({len(chosen)} frames)", file=sys.stderr)
+            return
+        if suffix == ".pvd":
+            from stressgrid.output.vtk import write_pvd
+
+            folder = out.with_suffix("")
+            folder.mkdir(parents=True, exist_ok=True)
+
+            def base(k):
+                return folder / f"{folder.name}_{k:06d}.vtp"
+
+            for k in chosen:            # every file checked before any is written
+                for f in _vtp_parts(base(k), None):
+                    check_target(f, args.force)
+            entries = []
+            with Progress(len(chosen), "frames", "converting ") as bar:
+                for k in chosen:
+                    snap = reader[k]
+                    parts = _vtp_parts(base(k), snap)
+                    _write_vtp(snap, parts, args.force)
+                    t = next((snap.meta[key] for key in ("time", "step")
+                              if snap.meta.get(key) is not None), k)
+                    entries += [(t, f, part) for part, f in enumerate(parts)]
+                    bar.update()
+            write_pvd(entries, out, overwrite=args.force)
+            print(f"wrote {out} ({len(chosen)} frames in {folder}/: particles, contacts and "
+                  f"wall contacts as parts 0, 1, 2)", file=sys.stderr)
             return
         snap = reader[_frame_index(reader, args.frame)]
     if suffix == ".vtp":
-        write_particles(snap, out, overwrite=args.force)
-        write_contacts(snap, cpath, overwrite=args.force)
-        print(f"wrote {out} and {cpath}", file=sys.stderr)
+        parts = _vtp_parts(out, snap)
+        _write_vtp(snap, parts, args.force)
+        print(f"wrote {', '.join(map(str, parts))}", file=sys.stderr)
     else:
         kind = "parquet" if args.parquet else "csv"
         names = ["particles", "contacts"] + (["walls"] if snap.has_wall_contacts else [])
@@ -824,6 +899,9 @@ def build_parser():
                         "--every, every k-th of those")
     p.add_argument("--component", default="zz", choices=COMPONENTS)
     p.add_argument("--slice", default="y", type=_slice, help="slice of the --movie images")
+    p.add_argument("--own-scale", dest="own_scale", action="store_true",
+                   help="--movie: each image its own colour scale (default: one scale, the "
+                        "range over every frame, or --vmin/--vmax)")
     p.add_argument("-o", "--output", help="series table (.csv)")
     p.add_argument("--plot", help="figure of the column of cells (nx/2, ny/2, k) against time "
                                   "(else timestep, else frame) (.png)")
@@ -845,11 +923,18 @@ def build_parser():
                    help="which frame to show (0 the first, -1 the last: the default)")
     p.set_defaults(func=cmd_info)
 
-    p = sub.add_parser("convert", help="to stressgrid HDF5 (all frames), VTK (.vtp particles "
-                                       "+ _contacts.vtp) or tables (a directory)")
+    p = sub.add_parser("convert", help="to stressgrid HDF5 (all frames), a ParaView series "
+                                       "(.pvd), VTK (.vtp particles + _contacts.vtp + "
+                                       "_walls.vtp) or tables (a directory)")
     _input_args(p)
-    p.add_argument("-o", "--output", required=True)
-    p.add_argument("--frame", type=int, default=-1, help="frame for VTK/tables (default: last)")
+    p.add_argument("-o", "--output", required=True,
+                   help="FILE.h5 (every frame), FILE.pvd (every frame: FILE/FILE_K.vtp, "
+                        "_contacts.vtp, _walls.vtp and the collection), FILE.vtp (one frame) "
+                        "or a directory (tables of one frame)")
+    p.add_argument("--frame", type=int, default=-1,
+                   help="frame for .vtp/tables (default: last)")
+    p.add_argument("--frames", type=_frame_range, metavar="START:STOP[:STEP]",
+                   help="the frames of a .h5 or .pvd series, as a Python slice (default: all)")
     p.add_argument("--parquet", action="store_true", help="tables as Parquet instead of CSV")
     p.set_defaults(func=cmd_convert)
 

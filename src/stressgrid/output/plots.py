@@ -59,6 +59,17 @@ def parse_slice(text: str, grid):
     return axis, idx, coord
 
 
+def slice_range(field, component="zz", slice_="y"):
+    """``(lo, hi)`` in Pa of one stress component over the cells of a slice that hold
+    particles (what :func:`plot_slice` shows); None when no cell of the slice has a value."""
+    axis, idx, _ = parse_slice(slice_, field.grid)
+    values = np.take(field.component(component), idx, axis=axis)
+    values = values[(np.take(field.count, idx, axis=axis) > 0) & np.isfinite(values)]
+    if values.size == 0:
+        return None
+    return float(values.min()), float(values.max())
+
+
 def plot_slice(field, path, component="zz", slice_="y", style="contour", overwrite=False,
                title=None, vmin=None, vmax=None):
     """A slice of one stress component through the grid, in kPa, with a colour bar; ``vmin``

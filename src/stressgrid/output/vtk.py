@@ -117,6 +117,40 @@ def contacts_to_polydata(snap):
     return poly
 
 
+def wall_contacts_to_polydata(snap):
+    """Wall contacts as lines from each particle's centre to its contact point, with the force
+    on the particle (``force``, ``force_magnitude``; ``normal_force`` along the line, > 0
+    compressive), the particle id and the wall (an integer code; ``wall_names`` in the field
+    data gives each code's label)."""
+    import pyvista as pv
+
+    n = snap.n_wall_contacts
+    xi = snap.x[snap.wi]
+    xj = xi + snap.min_image(snap.wpoint - xi)
+    pts = np.empty((2 * n, 3))
+    pts[0::2] = xi
+    pts[1::2] = xj
+    lines = np.column_stack([np.full(n, 2), 2 * np.arange(n), 2 * np.arange(n) + 1]).ravel()
+    poly = pv.PolyData(pts, lines=lines)
+    arm = xj - xi
+    unit = arm / np.maximum(np.linalg.norm(arm, axis=1), 1e-300)[:, None]
+    poly.cell_data["force"] = snap.wforce
+    poly.cell_data["force_magnitude"] = np.linalg.norm(snap.wforce, axis=1)
+    poly.cell_data["normal_force"] = -np.einsum("ni,ni->n", snap.wforce, unit)
+    poly.cell_data["i"] = snap.ids[snap.wi]
+    labels = [str(v) for v in np.asarray(snap.wall_label, dtype=object)]
+    names = sorted(set(labels), key=lambda v: (len(v), v))
+    code = {name: k for k, name in enumerate(names)}
+    poly.cell_data["wall"] = np.array([code[v] for v in labels], dtype=np.int64)
+    poly.field_data["wall_names"] = np.array(names if names else [""], dtype=str)
+    return poly
+
+
+def write_wall_contacts(snap, path, overwrite=False):
+    p = _target(path, ".vtp", overwrite)
+    return _save(wall_contacts_to_polydata(snap), p, overwrite)
+
+
 def write_particles(snap, path, overwrite=False, stress=True):
     p = _target(path, ".vtp", overwrite)
     return _save(particles_to_polydata(snap, stress=stress), p, overwrite)
@@ -128,8 +162,9 @@ def write_contacts(snap, path, overwrite=False):
 
 
 def write_pvd(entries, path, overwrite=False):
-    """A ParaView collection (``.pvd``) of ``(time, file)`` entries: one time step each, the
-    files named relative to the collection's directory."""
+    """A ParaView collection (``.pvd``) of ``(time, file)`` or ``(time, file, part)`` entries
+    (several parts of one time step are read together, e.g. particles, contacts and wall
+    contacts), the files named relative to the collection's directory."""
     from pathlib import Path
     from xml.sax.saxutils import quoteattr
 
@@ -137,9 +172,11 @@ def write_pvd(entries, path, overwrite=False):
     lines = ['<?xml version="1.0"?>',
              '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
              "  <Collection>"]
-    for t, f in entries:
+    for entry in entries:
+        t, f = entry[0], entry[1]
+        part = entry[2] if len(entry) > 2 else 0
         rel = Path(f).resolve().relative_to(p.resolve().parent)
-        lines.append(f'    <DataSet timestep="{float(t)!r}" group="" part="0" '
+        lines.append(f'    <DataSet timestep="{float(t)!r}" group="" part="{int(part)}" '
                      f'file={quoteattr(rel.as_posix())}/>')
     lines += ["  </Collection>", "</VTKFile>", ""]
     with atomic_output(p, overwrite) as tmp:
