@@ -11,7 +11,6 @@ import numpy as np
 
 import stressgrid as sg
 from stressgrid.field import COMPONENTS
-from stressgrid.io import formats as _formats
 from stressgrid.output.files import write_csv
 
 

@@ -94,24 +94,30 @@ def particles_to_polydata(snap, stress=True):
     return poly
 
 
+def _force_lines(start, end, force):
+    """Lines from ``start`` to ``end`` (n, 3 each) with the force on the start's particle, its
+    magnitude and its part along the line (> 0: compressive) as cell data."""
+    import pyvista as pv
+
+    n = len(start)
+    pts = np.empty((2 * n, 3))
+    pts[0::2] = start
+    pts[1::2] = end
+    lines = np.column_stack([np.full(n, 2), 2 * np.arange(n), 2 * np.arange(n) + 1]).ravel()
+    poly = pv.PolyData(pts, lines=lines)
+    along = end - start
+    unit = along / np.maximum(np.linalg.norm(along, axis=1), 1e-300)[:, None]
+    poly.cell_data["force"] = force
+    poly.cell_data["force_magnitude"] = np.linalg.norm(force, axis=1)
+    poly.cell_data["normal_force"] = -np.einsum("ni,ni->n", force, unit)
+    return poly
+
+
 def contacts_to_polydata(snap):
     """Particle–particle contacts as lines from centroid i to centroid j (minimum image), with
     the force on i, its magnitude and its normal part as cell data."""
-    import pyvista as pv
-
-    n = snap.n_contacts
     xi = snap.x[snap.ci]
-    xj = xi + snap.min_image(snap.x[snap.cj] - xi)
-    pts = np.empty((2 * n, 3))
-    pts[0::2] = xi
-    pts[1::2] = xj
-    lines = np.column_stack([np.full(n, 2), 2 * np.arange(n), 2 * np.arange(n) + 1]).ravel()
-    poly = pv.PolyData(pts, lines=lines)
-    branch = xj - xi
-    unit = branch / np.maximum(np.linalg.norm(branch, axis=1), 1e-300)[:, None]
-    poly.cell_data["force"] = snap.cforce
-    poly.cell_data["force_magnitude"] = np.linalg.norm(snap.cforce, axis=1)
-    poly.cell_data["normal_force"] = -np.einsum("ni,ni->n", snap.cforce, unit)  # >0: compressive
+    poly = _force_lines(xi, xi + snap.min_image(snap.x[snap.cj] - xi), snap.cforce)
     poly.cell_data["i"] = snap.ids[snap.ci]
     poly.cell_data["j"] = snap.ids[snap.cj]
     return poly
@@ -122,21 +128,8 @@ def wall_contacts_to_polydata(snap):
     on the particle (``force``, ``force_magnitude``; ``normal_force`` along the line, > 0
     compressive), the particle id and the wall (an integer code; ``wall_names`` in the field
     data gives each code's label)."""
-    import pyvista as pv
-
-    n = snap.n_wall_contacts
     xi = snap.x[snap.wi]
-    xj = xi + snap.min_image(snap.wpoint - xi)
-    pts = np.empty((2 * n, 3))
-    pts[0::2] = xi
-    pts[1::2] = xj
-    lines = np.column_stack([np.full(n, 2), 2 * np.arange(n), 2 * np.arange(n) + 1]).ravel()
-    poly = pv.PolyData(pts, lines=lines)
-    arm = xj - xi
-    unit = arm / np.maximum(np.linalg.norm(arm, axis=1), 1e-300)[:, None]
-    poly.cell_data["force"] = snap.wforce
-    poly.cell_data["force_magnitude"] = np.linalg.norm(snap.wforce, axis=1)
-    poly.cell_data["normal_force"] = -np.einsum("ni,ni->n", snap.wforce, unit)
+    poly = _force_lines(xi, xi + snap.min_image(snap.wpoint - xi), snap.wforce)
     poly.cell_data["i"] = snap.ids[snap.wi]
     labels = [str(v) for v in np.asarray(snap.wall_label, dtype=object)]
     names = sorted(set(labels), key=lambda v: (len(v), v))
