@@ -137,3 +137,18 @@ def test_the_demo_liggghts_bed_reads_through_its_script():
              "--format", "liggghts", "--script", demo / "in.bed", "--csv")
     table = _csv(r)
     assert "c_pgl" not in r.stderr.decode() and np.isfinite(table["s_zz"]).all()
+
+
+def test_every_option_has_help_text_and_help_lists_the_formulas():
+    import argparse
+
+    from stressgrid.cli import build_parser
+
+    ap = build_parser()
+    sub = next(a for a in ap._actions if isinstance(a, argparse._SubParsersAction))
+    for name, parser in sub.choices.items():
+        for action in parser._actions:
+            assert action.help, f"{name} {action.option_strings or action.dest}: no help text"
+    text = sub.choices["compare-formulas"].format_help()
+    for formula in sg.FORMULAS:
+        assert formula in text

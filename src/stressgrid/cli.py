@@ -835,12 +835,13 @@ def build_parser():
     p.add_argument("--origin", default="0,0,0", help="origin of Drescher/De Saxcé (x,y,z)")
     p.add_argument("--formulas", default="all", type=_formula_list,
                    help=f"comma-separated names or 'all' ({', '.join(sg.FORMULAS)})")
-    p.add_argument("--kinematics", default="auto", choices=("auto", "data", "derived"))
+    p.add_argument("--kinematics", default="auto", choices=("auto", "data", "derived"),
+                   help="accelerations from the data, derived from the forces, or auto (data when the dump has them)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--json", action="store_true")
-    g.add_argument("--csv", action="store_true")
-    g.add_argument("--markdown", action="store_true")
-    p.add_argument("-o", "--output")
+    g.add_argument("--json", action="store_true", help="the report as JSON (schema in docs/cli.md)")
+    g.add_argument("--csv", action="store_true", help="the report as a CSV table")
+    g.add_argument("--markdown", action="store_true", help="the report as a Markdown table")
+    p.add_argument("-o", "--output", help="write the report to this file instead of stdout")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("grid", help="per-cell stress field")
@@ -864,7 +865,7 @@ def build_parser():
     p.add_argument("--shapes", required=True, help="e.g. 1x1x1,3x3x3,5x5x5")
     p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
     p.add_argument("--probe", default="center", help="'center' or x,y,z")
-    p.add_argument("--bounds")
+    p.add_argument("--bounds", help="x0,y0,z0,x1,y1,z1 (default: the particles' extent)")
     p.add_argument("-o", "--output", help="table (.csv)")
     p.add_argument("--plot", help="figure (.png)")
     p.set_defaults(func=cmd_sweep)
@@ -873,21 +874,23 @@ def build_parser():
     _input_args(p)
     p.add_argument("--frame", type=int, default=-1,
                    help="which frame (0 the first, -1 the last: the default)")
-    p.add_argument("--shape", required=True)
-    p.add_argument("--bounds")
+    p.add_argument("--shape", required=True, help="NXxNYxNZ")
+    p.add_argument("--bounds", help="x0,y0,z0,x1,y1,z1 (default: the particles' extent)")
     p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
-    p.add_argument("--component", default="zz", choices=COMPONENTS)
+    p.add_argument("--component", default="zz", choices=COMPONENTS,
+                   help="the stress component drawn (default zz)")
     p.add_argument("--slice", default="y", type=_slice,
                    help="AXIS=VALUE, or AXIS for the middle")
-    p.add_argument("--style", default="contour", choices=("contour", "zebra"))
+    p.add_argument("--style", default="contour", choices=("contour", "zebra"),
+                   help="colour map with contour lines, or grey bands")
     p.add_argument("--isosurface", type=_finite_float, metavar="VALUE",
                    help="a 3-D view of the surface sigma_COMPONENT = VALUE (Pa) instead of a slice")
-    p.add_argument("-o", "--output", required=True)
+    p.add_argument("-o", "--output", required=True, help="the figure (.png)")
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("series", help="grid stress over the frames of a run")
     _input_args(p)
-    p.add_argument("--shape", required=True)
+    p.add_argument("--shape", required=True, help="NXxNYxNZ")
     p.add_argument("--formula", default="bagi", choices=sg.FORMULAS, help="the formula")
     p.add_argument("--bounds", default="follow",
                    help="follow (each frame's particles), fixed (the first frame's) or "
@@ -896,7 +899,8 @@ def build_parser():
     p.add_argument("--frames", type=_frame_range, metavar="START:STOP[:STEP]",
                    help="the frames to use, as a Python slice (0:100:10, -20:, 5:); with "
                         "--every, every k-th of those")
-    p.add_argument("--component", default="zz", choices=COMPONENTS)
+    p.add_argument("--component", default="zz", choices=COMPONENTS,
+                   help="the component of --movie and --plot (default zz)")
     p.add_argument("--slice", default="y", type=_slice, help="slice of the --movie images")
     p.add_argument("--own-scale", dest="own_scale", action="store_true",
                    help="--movie: each image its own colour scale (default: one scale, the "

@@ -9,6 +9,11 @@ dumped: for spheres they are rebuilt as ``x_I + (r_I - overlap/2) n`` with ``n``
 included), so ``a = f / m`` gives the data accelerations; ``tqx tqy tqz`` give ``dw = tq / I``.
 A wall fix's per-atom array is ``flag, force on the atom (3), contact point on the wall (3),
 radius``.
+
+Per-processor dumps: a ``%`` in a dump name stands for the processor number, 0 .. P-1, as in
+LAMMPS's ``dump`` command. Each processor's file holds its own atoms (or contact rows) of every
+frame, with the same timesteps and box. ``sg.open("atoms.%.dump", contacts="pairs.%.dump")``
+reads the pieces of each frame as one frame (checked on tests/data/lammps_peer, 2 processes).
 """
 
 from __future__ import annotations

@@ -40,8 +40,21 @@ The wall contact's ``wall`` label is the mesh ID. ``wall_point="surface"`` (defa
 dumped point on the wall (distance r - delta from the centre); ``wall_point="lever_arm"`` moves
 it to r - delta/2 along the same line, the arm LIGGGHTS's own wall torque uses.
 
+**Primitive walls** (``fix ID all wall/gran ... primitive type T xplane|yplane|zplane V`` or
+``x|y|zcylinder R C1 C2``, checked on tests/data/liggghts_primitive, LIGGGHTS 3.8.0): with
+``store_force yes`` the fix keeps the force on each particle from that wall, summed over its
+contacts, as the per-atom array ``force_ID`` (3 columns), dumped as ``f_force_ID[1..3]`` with
+the atoms. With the input script (``input=``, which gives each wall's shape), a particle with a
+non-zero wall force gets one wall contact: that force, at the nearest point of the plane or
+cylinder surface (``wall_point="surface"``) or at r - delta/2 from the centre towards it
+(``"lever_arm"``). Labels follow the mesh IDs, in script order. ``store_force_contact`` is not
+dumpable in LIGGGHTS (``Dump custom fix does not compute per-atom info``), so it is not read.
+
 From ``input=`` the reader also takes gravity (``fix ... gravity g vector x y z``; an explicit
 ``gravity=`` wins) and the mesh names of ``fix wall/gran ... meshes`` (``meta['source']``).
+
+Per-processor dumps (a ``%`` in the names) are read as for LAMMPS
+(:class:`stressgrid.io.lammps.LammpsReader`).
 
 **Format detection.** A LIGGGHTS atoms dump is byte-for-byte a LAMMPS ``dump custom``, so
 ``.dump`` files stay LAMMPS's: pass ``format="liggghts"`` (CLI ``--format liggghts``). A file
