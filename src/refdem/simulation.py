@@ -260,7 +260,7 @@ class Simulation:
     def _check_inside(self, x, radius, ellipsoids=None):
         rot = None
         if ellipsoids is not None:
-            rot = sg.snapshot.quaternion_to_matrix(ellipsoids[1])
+            rot = sg.quaternion_to_matrix(ellipsoids[1])
         for k in range(6):
             if not self.walls_on[k]:
                 continue
@@ -298,7 +298,7 @@ class Simulation:
             self.inertia = self.ib.mean(axis=1)
             self.M = np.zeros((n, 6))
             if L is None:
-                rot = sg.snapshot.quaternion_to_matrix(self.q) if n else np.zeros((0, 3, 3))
+                rot = sg.quaternion_to_matrix(self.q) if n else np.zeros((0, 3, 3))
                 body_w = np.einsum("nji,nj->ni", rot, np.asarray(w, float))
                 L = np.einsum("nij,nj->ni", rot, self.ib * body_w)
             self.L = np.ascontiguousarray(L, float)
@@ -716,7 +716,7 @@ class Simulation:
         n = self.nown
         if not self.ellipsoid:
             return self.T[:n] / self.inertia[:n, None]
-        rot = sg.snapshot.quaternion_to_matrix(self.q[:n]) if n else np.zeros((0, 3, 3))
+        rot = sg.quaternion_to_matrix(self.q[:n]) if n else np.zeros((0, 3, 3))
         rhs = self.T[:n] - np.cross(self.w[:n], self.L[:n])
         body = np.einsum("nji,nj->ni", rot, rhs) / self.ib[:n]
         return np.einsum("nij,nj->ni", rot, body)

@@ -6,12 +6,13 @@ grid-resolution sweeps.
 """
 
 from . import examples
-from .compute import (compare, default_region, grid_stress, particle_stress, self_checks, series,
+from .compute import (compare, default_region, grid_stress, particle_stress, series,
                       stress, sweep)
+from .diagnostics import self_checks
 from .errors import ArgumentTypeError, InputError, ReadError, StressgridError, UnknownFormatError
 from .field import COMPONENTS, StressField
 from .formulas import ADDITIVE, FORMULAS
-from .geometry import Box, Grid, Region
+from .geometry import Box, Grid, Region, min_image, quaternion_to_matrix
 from .io import FrameWriter, formats, open, read, register_reader, write
 from .kinematics import kinematics
 from .measures import (asymmetry, deviatoric_stress, k0, mean_stress, principal, rai, skew,
@@ -30,5 +31,5 @@ __all__ = [
     "asymmetry", "principal", "mean_stress", "deviatoric_stress", "k0", "symmetric", "skew",
     "kinematics", "self_checks", "particle_stress", "default_region", "examples", "InputError", "ReadError",
     "StressgridError", "UnknownFormatError", "ArgumentTypeError", "infer_walls", "box_planes", "read", "open", "write", "FrameWriter", "formats", "register_reader", "__version__",
-    "threads", "set_threads", "get_threads", "FrameStream",
+    "threads", "set_threads", "get_threads", "FrameStream", "min_image", "quaternion_to_matrix",
 ]

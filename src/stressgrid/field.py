@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from . import _kernels as K
 from .measures import asymmetry as _asymmetry
 from .measures import rai as _rai
 
@@ -51,42 +50,37 @@ class StressField:
         shp = tuple(sums.shape)
         self.volume = float(sums.cell_volume[0])
         self.sigma = sums.sigma(formula).reshape(shp + (3, 3))
-        sc = sums.scalars
         self._shp = shp
-        self.count = sc[:, K.C_COUNT].round().astype(np.int64).reshape(shp)
+        self.count = sums.count.round().astype(np.int64).reshape(shp)
         self.kinetic = sums.kinetic().reshape(shp + (3, 3)) if kinetic else None
-
-    def _scalar(self, slot):
-        return self.sums.scalars[:, slot].reshape(self._shp)
 
     @property
     def solid_fraction(self) -> np.ndarray:
-        return self._scalar(K.C_SOLID) / self.volume
+        return self.sums.solid_volume.reshape(self._shp) / self.volume
 
     @property
     def coordination(self) -> np.ndarray:
-        sc = self.sums.scalars
+        count, sides = self.sums.count, self.sums.sides
         with np.errstate(invalid="ignore", divide="ignore"):
-            return np.where(sc[:, K.C_COUNT] > 0, sc[:, K.C_SIDES] / sc[:, K.C_COUNT],
-                            np.nan).reshape(self._shp)
+            return np.where(count > 0, sides / count, np.nan).reshape(self._shp)
 
     @property
     def fabric(self) -> np.ndarray:
-        sides = self.sums.scalars[:, K.C_SIDES]
-        fab = self.sums.tensors[:, K.FAB] / np.where(sides > 0, sides, 1.0)[:, None, None]
+        sides = self.sums.sides
+        fab = self.sums.fabric_sum / np.where(sides > 0, sides, 1.0)[:, None, None]
         return fab.reshape(self._shp + (3, 3))
 
     @property
     def n_internal(self) -> np.ndarray:
-        return self._scalar(K.C_INTERNAL).round().astype(np.int64)
+        return self.sums.n_internal.reshape(self._shp).round().astype(np.int64)
 
     @property
     def n_external(self) -> np.ndarray:
-        return self._scalar(K.C_EXTERNAL).round().astype(np.int64)
+        return self.sums.n_external.reshape(self._shp).round().astype(np.int64)
 
     @property
     def n_wall(self) -> np.ndarray:
-        return self._scalar(K.C_WALL).round().astype(np.int64)
+        return self.sums.n_wall.reshape(self._shp).round().astype(np.int64)
 
     @property
     def shape(self) -> tuple:

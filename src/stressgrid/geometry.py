@@ -9,7 +9,7 @@ import numpy as np
 
 from .errors import ArgumentTypeError, InputError
 
-__all__ = ["Box", "Region", "Grid", "wrap_into"]
+__all__ = ["Box", "Region", "Grid", "wrap_into", "min_image", "quaternion_to_matrix"]
 
 
 def _max_cells() -> int:
@@ -53,6 +53,34 @@ def _vec3(value, name) -> np.ndarray:
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise InputError(f"{name}: got {show(value)}, expected 3 finite numbers")
     return arr
+
+
+def min_image(d: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """Difference vectors (n, 3) by the minimum-image convention on periodic axes (``period``
+    > 0: the box length; 0: not periodic, unchanged)."""
+    period = np.asarray(period, dtype=np.float64)
+    if not np.any(period > 0):
+        return d
+    safe = np.where(period > 0, period, 1.0)
+    return d - np.where(period > 0, period * np.round(d / safe), 0.0)
+
+
+def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3), body to global, of unit quaternions (n, 4), scalar first
+    (normalised first)."""
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q.T
+    r = np.empty((len(q), 3, 3))
+    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
+    r[:, 0, 1] = 2 * (x * y - w * z)
+    r[:, 0, 2] = 2 * (x * z + w * y)
+    r[:, 1, 0] = 2 * (x * y + w * z)
+    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
+    r[:, 1, 2] = 2 * (y * z - w * x)
+    r[:, 2, 0] = 2 * (x * z - w * y)
+    r[:, 2, 1] = 2 * (y * z + w * x)
+    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
+    return r
 
 
 def wrap_into(x: np.ndarray, lo: np.ndarray, period: np.ndarray) -> np.ndarray:

@@ -50,13 +50,13 @@ def contact_sums(snap):
 
     Summed block by block in the fixed order of :mod:`stressgrid.blocks` (one block for frames
     of up to ``BLOCK_ROWS`` contacts), then the wall contacts."""
-    key = "contact_sums"
-    if key not in snap._cache:
+    def make():
         tree = Tree()
         for block in snapshot_blocks(snap):
             tree.add(block.index, force_leaf(snap.n_particles, block, snap.x, snap.period))
-        snap._cache[key] = finish_force_sums(tree.total(), snap)
-    return snap._cache[key]
+        return finish_force_sums(tree.total(), snap)
+
+    return snap.memo("contact_sums", make)
 
 
 def _check_walls_known(snap):
@@ -78,9 +78,10 @@ def kinematics(snap, mode: str = "auto"):
     """
     if mode not in KINEMATICS_MODES:
         raise InputError(f"kinematics: got {mode!r}, expected one of {', '.join(KINEMATICS_MODES)}")
-    key = ("kinematics", mode)
-    if key in snap._cache:
-        return snap._cache[key]
+    return snap.memo(("kinematics", mode), lambda: _kinematics(snap, mode))
+
+
+def _kinematics(snap, mode):
     if mode == "data":
         missing = [n for n, arr in (("ax ay az", snap.a_data), ("dwx dwy dwz", snap.dw_data))
                    if arr is None]
@@ -105,6 +106,4 @@ def kinematics(snap, mode: str = "auto"):
                                                    snap.w)
     src["acceleration"] = "data" if (a is snap.a_data) else "derived"
     src["angular_acceleration"] = "data" if (dw is snap.dw_data) else "derived"
-    result = (a, dw, src)
-    snap._cache[key] = result
-    return result
+    return a, dw, src

@@ -14,7 +14,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import InputError
-from .geometry import show
+from .geometry import min_image, quaternion_to_matrix, show
 
 __all__ = ["Snapshot", "PARTICLE_COLUMNS", "CONTACT_COLUMNS", "WALL_COLUMNS", "check_range",
            "VALUE_LIMIT"]
@@ -120,23 +120,6 @@ def first_non_integer(values) -> int:
     fractional, beyond 2^63), or -1."""
     bad = ~(np.abs(values) < 2.0 ** 63) | (values != np.round(values))
     return int(np.flatnonzero(bad)[0]) if bad.any() else -1
-
-
-def quaternion_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (n, 3, 3), body to global, of unit quaternions (n, 4), scalar first."""
-    q = q / np.linalg.norm(q, axis=1, keepdims=True)
-    w, x, y, z = q.T
-    r = np.empty((len(q), 3, 3))
-    r[:, 0, 0] = 1 - 2 * (y * y + z * z)
-    r[:, 0, 1] = 2 * (x * y - w * z)
-    r[:, 0, 2] = 2 * (x * z + w * y)
-    r[:, 1, 0] = 2 * (x * y + w * z)
-    r[:, 1, 1] = 1 - 2 * (x * x + z * z)
-    r[:, 1, 2] = 2 * (y * z - w * x)
-    r[:, 2, 0] = 2 * (x * z - w * y)
-    r[:, 2, 1] = 2 * (y * z + w * x)
-    r[:, 2, 2] = 1 - 2 * (x * x + y * y)
-    return r
 
 
 def _freeze(*arrays):
@@ -387,11 +370,7 @@ class Snapshot:
 
     def min_image(self, d: np.ndarray) -> np.ndarray:
         """Apply the minimum-image convention on periodic axes to difference vectors (n, 3)."""
-        if not self.period.any():
-            return d
-        L = self.period
-        safe = np.where(L > 0, L, 1.0)
-        return d - np.where(L > 0, L * np.round(d / safe), 0.0)
+        return min_image(d, self.period)
 
     def _check_contact_points(self):
         from ._kernels import farthest_contact_point
@@ -448,6 +427,19 @@ class Snapshot:
             return self.semi.copy()
         return np.sqrt(np.einsum("nkj,nj->nk", self.rot ** 2, self.semi ** 2))
 
+    def memo(self, key, make):
+        """The value kept under ``key`` for this snapshot, made by ``make()`` on first use.
+
+        A snapshot does not change, so anything derived from it (contact force sums,
+        kinematics, prepared contact blocks) is made once and shared by every later
+        computation on it. ``with_contacts`` and the like start a new snapshot with no kept
+        values."""
+        try:
+            return self._cache[key]
+        except KeyError:
+            value = self._cache[key] = make()
+            return value
+
     def extent(self):
         """(lo, hi) of the particles' extent: centroid ± bounding-box half-width."""
         if self.n_particles == 0:
@@ -481,13 +473,6 @@ class Snapshot:
         chi = self.chi
         tr = np.trace(chi, axis1=1, axis2=2)
         return tr[:, None, None] * np.eye(3) - chi
-
-    def check(self, rest_speed=1e-4, rest_force=1e-3) -> dict:
-        """Self-checks: force balance, rest, branch lengths and contact points
-        (see :func:`stressgrid.self_checks`)."""
-        from .compute import self_checks
-
-        return self_checks(self, rest_speed=rest_speed, rest_force=rest_force)
 
     # ------------------------------------------------------------------ tables for users
     @property

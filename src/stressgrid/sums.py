@@ -66,9 +66,7 @@ _EMPTY_V = np.zeros((0, 3))
 
 def _morton(snap):
     """``(order, rank)`` of the particles along the Morton curve (kept with the snapshot)."""
-    if "morton" not in snap._cache:
-        snap._cache["morton"] = K.morton_order(snap.x)
-    return snap._cache["morton"]
+    return snap.memo("morton", lambda: K.morton_order(snap.x))
 
 
 def _reorder_wanted(snap, head):
@@ -124,16 +122,16 @@ def _prepared_pieces(pieces, snap):
 def _whole_blocks(snap):
     """A whole Snapshot's prepared blocks, made once and kept with it (every formula, grid and
     sweep shape reuses them)."""
-    key = ("blocks", blocks_module.BLOCK_ROWS, SORT_MIN_ROWS, FAR_SPACINGS)
-    if key not in snap._cache:
+    def make():
         out = []
         for b in snapshot_blocks(snap):
             if _reorder_wanted(snap, b.ci[:SORT_MIN_ROWS]):
                 out.append((b.index, True, _reorder(b, snap), b, True))
             else:
                 out.append((b.index, False, b, b, True))
-        snap._cache[key] = out
-    return snap._cache[key]
+        return out
+
+    return snap.memo(("blocks", blocks_module.BLOCK_ROWS, SORT_MIN_ROWS, FAR_SPACINGS), make)
 
 
 class _Space:
@@ -152,9 +150,7 @@ class _Space:
             order, _ = _morton(snap)
             pcell, owned, x = self.plain
             if x is snap.x:             # not wrapped: the reordered positions are kept
-                if "morton_x" not in snap._cache:
-                    snap._cache["morton_x"] = K.take_rows(x, order)
-                xm = snap._cache["morton_x"]
+                xm = snap.memo("morton_x", lambda: K.take_rows(x, order))
             else:
                 xm = K.take_rows(x, order)
             owned_m = np.ones(len(order), np.bool_) if self.all_owned else owned[order]
@@ -287,6 +283,51 @@ class PartialSums:
         """``(ncell, NS)`` view of the scalar sums (counts, volume, mass, momentum, ...)."""
         return self.buffer[:, 9 * K.NT:]
 
+    # named views of the buffer: the layout is this module's (and the kernels') only
+    def _column(self, slot):
+        return self.buffer[:, 9 * K.NT + slot]
+
+    @property
+    def count(self) -> np.ndarray:
+        """Particles whose centroid lies in each cell, ``(ncell,)`` (float sums of 1)."""
+        return self._column(K.C_COUNT)
+
+    @property
+    def solid_volume(self) -> np.ndarray:
+        """Volume of those particles, ``(ncell,)``."""
+        return self._column(K.C_SOLID)
+
+    @property
+    def mass(self) -> np.ndarray:
+        return self._column(K.C_MASS)
+
+    @property
+    def momentum(self) -> np.ndarray:
+        """``(ncell, 3)``."""
+        return self.buffer[:, 9 * K.NT + K.C_PX:9 * K.NT + K.C_PZ + 1]
+
+    @property
+    def sides(self) -> np.ndarray:
+        """Contact sides (a contact counts once for each of its particles in the cell)."""
+        return self._column(K.C_SIDES)
+
+    @property
+    def n_internal(self) -> np.ndarray:
+        return self._column(K.C_INTERNAL)
+
+    @property
+    def n_external(self) -> np.ndarray:
+        return self._column(K.C_EXTERNAL)
+
+    @property
+    def n_wall(self) -> np.ndarray:
+        return self._column(K.C_WALL)
+
+    @property
+    def fabric_sum(self) -> np.ndarray:
+        """``(ncell, 3, 3)``: the sum of n (x) n over the contact sides."""
+        return self.tensors[:, K.FAB]
+
     @property
     def cell_volume(self) -> np.ndarray:
         """Volume of each cell, ``(ncell,)``."""
@@ -339,9 +380,8 @@ class PartialSums:
             raise InputError("the kinetic term needs partial sums made with kinetic=True")
         vol = self.cell_volume if volume is None else np.broadcast_to(
             np.asarray(volume, dtype=np.float64), (self.n_cells,))
-        s = self.scalars
-        mass = s[:, K.C_MASS]
-        mom = s[:, K.C_PX:K.C_PZ + 1]
+        mass = self.mass
+        mom = self.momentum
         with np.errstate(invalid="ignore", divide="ignore"):
             mean_term = np.where(mass[:, None, None] > 0,
                                  mom[:, :, None] * mom[:, None, :] / mass[:, None, None], 0.0)
@@ -431,7 +471,7 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
         if forces is not None:
             if stream is not None:
                 snap = snap.with_contacts(None, keep_walls=True)
-            snap._cache.setdefault("contact_sums", forces)   # what the whole frame's would be
+            snap.memo("contact_sums", lambda: forces)   # what the whole frame's would be
     elif contact_terms:
         _contact_pass(_whole_blocks(snap), snap, sinks, True, False)
     if particle_terms:

@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import min_image
 from ..errors import InputError, ReadError, display_name
 from ..snapshot import check_range
 from ..units import UNIT_STYLES, dimensions
@@ -440,8 +441,7 @@ class LammpsReader(Reader):
         else:
             branch = x[rj] - x[ri]
         if period.any():
-            safe = np.where(period > 0, period, 1.0)
-            branch = branch - np.where(period > 0, period * np.round(branch / safe), 0.0)
+            branch = min_image(branch, period)
         c, n, overlap = sphere_contact_points(x, radius, ri, rj, branch)
         f = fn + ft
         # compute pair/local lists every neighbour pair within the force cutoff unless it has

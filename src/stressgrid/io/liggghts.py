@@ -70,6 +70,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import min_image
 from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from .base import Reader
@@ -404,8 +405,7 @@ class LiggghtsReader(Reader):
         p = np.column_stack([col[c] for c in cols]) * u["length"]
         d = p - x[rows]
         if period.any():
-            safe = np.where(period > 0, period, 1.0)
-            d = d - np.where(period > 0, period * np.round(d / safe), 0.0)
+            d = min_image(d, period)
         far = np.flatnonzero(np.linalg.norm(d, axis=1) > _POSITION_TOLERANCE * radius[rows])
         if far.size:
             r = int(far[0])
@@ -485,15 +485,14 @@ class LiggghtsReader(Reader):
                               first, "id2")
         branch = x[rj] - x[ri]
         if period.any():
-            safe = np.where(period > 0, period, 1.0)
-            branch = branch - np.where(period > 0, period * np.round(branch / safe), 0.0)
+            branch = min_image(branch, period)
         c, n, overlap = sphere_contact_points(x, radius, ri, rj, branch)
         how = "rebuilt from radii (spheres)"
         if all(q in col for q in ("cpx", "cpy", "cpz")):
             cp = np.column_stack([col[q] for q in ("cpx", "cpy", "cpz")]) * u["length"]
             d = cp - x[ri]
             if period.any():
-                d = d - np.where(period > 0, period * np.round(d / safe), 0.0)
+                d = min_image(d, period)
             c = x[ri] + d
             how = "dumped (contactPoint)"
         if "delta" in col:

@@ -47,6 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import min_image, wrap_into
 from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from ._text import parse_block
@@ -394,8 +395,7 @@ def _ghosts(arr, keep, axes, lo, hi, path, first_line):
     real_of[keep] = np.flatnonzero(keep)
     g = np.flatnonzero(ghost)
     if g.size:
-        safe = np.where(period > 0, period, 1.0)
-        wrapped = np.where(period > 0, lo + np.mod(x - lo, safe), x)
+        wrapped = wrap_into(x, lo, period)
         dist, hit = cKDTree(wrapped[real]).query(wrapped[g])
         tol = 1e-9 * float(period.max())
         bad = np.flatnonzero(dist > tol)
@@ -627,8 +627,7 @@ class MercuryReader(Reader):
         scale = np.maximum(np.abs(fn[a]) + np.abs(ft[a]), np.finfo(float).tiny)
         dc = c[a] - c[b]
         if period is not None:
-            safe = np.where(period > 0, period, 1.0)
-            dc = dc - np.where(period > 0, period * np.round(dc / safe), 0.0)
+            dc = min_image(dc, period)
         checks = (
             ("contact point", np.abs(dc).max(axis=1),
              1e-9 * np.maximum(np.abs(c[a]).max(axis=1), 1e-300)),

@@ -68,6 +68,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..geometry import min_image
 from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from ._text import parse_block
@@ -558,7 +559,7 @@ class YadeReader(Reader):
         as long as the two radii (a wrong cell= shows here)."""
         L = self.cell
         d = x_unwrapped[r2] - x_unwrapped[r1]
-        mi = d - L * np.round(d / L)
+        mi = min_image(d, L)
         if cd is not None:
             b = d + L * cd
             reach = radius[r1] + radius[r2]

@@ -1,0 +1,107 @@
+"""Pinned trajectories: a few short refdem runs must end in exactly the state they ended in when
+the pins were recorded (tests/data/trajectory_pins.json, sha256 of ids, positions, velocities,
+angular velocities and orientations, in id order). Any change of the engine's arithmetic, or of
+the order of its operations, changes a pin; a refactoring must not.
+
+numba compiles for the host CPU, and a CPU with other instructions (FMA contraction) may round
+differently, so the pins are checked on the CPU model that recorded them and skipped on others
+(the rank-count and restart tests check bitwise agreement on every machine).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import refdem
+
+PINS = Path(__file__).resolve().parent / "data" / "trajectory_pins.json"
+
+
+def host_cpu() -> str:
+    import llvmlite.binding as llvm
+
+    return llvm.get_host_cpu_name()
+
+
+def checksum(snap) -> str:
+    """sha256 of a snapshot's state in id order."""
+    order = np.argsort(snap.ids, kind="stable")
+    h = hashlib.sha256()
+    for arr in (snap.ids, snap.x, snap.v, snap.w, snap.rot):
+        if arr is not None:
+            h.update(np.ascontiguousarray(np.asarray(arr)[order]).tobytes())
+    return h.hexdigest()
+
+
+def _rng_state(seed, n, box, r0):
+    rng = np.random.default_rng(seed)
+    side = int(np.ceil(n ** (1 / 3)))
+    g = (np.arange(side) + 0.5) * (box / side)
+    x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)[:n]
+    x = x + rng.uniform(-0.1, 0.1, x.shape) * r0
+    v = rng.normal(0, 0.3, x.shape)
+    w = rng.normal(0, 30.0, x.shape)
+    return rng, x, v, w
+
+
+MATERIAL = dict(youngs_modulus=1e7, poisson_ratio=0.25, density=2650.0, friction=0.5,
+                damping_ratio=0.3)
+
+
+def spheres():
+    rng, x, v, w = _rng_state(11, 125, 0.012, 1e-3)
+    radius = 1e-3 * rng.uniform(0.95, 1.05, len(x))
+    box = dict(lo=[0, 0, 0], hi=[0.012, 0.012, 0.012], walls=["x-", "x+", "y-", "y+", "z-"])
+    sim = refdem.Simulation.from_state(x, radius, v=v, w=w, material=MATERIAL, container=box,
+                                       run=dict(dt=2e-6, steps=1), progress=False)
+    sim.advance(1500)
+    return sim.snapshot()
+
+
+def ellipsoids():
+    from scipy.spatial.transform import Rotation
+
+    rng, x, v, w = _rng_state(12, 64, 0.012, 1.4e-3)
+    radius = 1.2e-3 * rng.uniform(0.95, 1.05, len(x))
+    semi = radius[:, None] * np.array([1.0, 0.8, 0.6])
+    q = Rotation.random(len(x), random_state=7).as_quat(scalar_first=True)
+    box = dict(lo=[0, 0, 0], hi=[0.012, 0.012, 0.012], walls=["x-", "x+", "y-", "y+", "z-"])
+    sim = refdem.Simulation.from_state(x, radius, v=v, w=w, semi=semi, q=q, material=MATERIAL,
+                                       container=box, run=dict(dt=2e-6, steps=1), progress=False)
+    sim.advance(600)
+    return sim.snapshot()
+
+
+CASES = {"spheres": spheres, "ellipsoids": ellipsoids}
+
+
+def record():
+    """Write the pins (run by hand: ``python tests/test_trajectory_pins.py``)."""
+    pins = {"cpu": host_cpu(), "cases": {name: checksum(make()) for name, make in CASES.items()}}
+    old = json.loads(PINS.read_text()) if PINS.exists() else {}
+    pins["cases"].update({k: v for k, v in old.get("cases", {}).items() if k not in CASES})
+    PINS.write_text(json.dumps(pins, indent=2) + "\n")
+    return pins
+
+
+def pinned(name):
+    pins = json.loads(PINS.read_text())
+    if pins["cpu"] != host_cpu():
+        pytest.skip(f"pins recorded on CPU {pins['cpu']}, this one is {host_cpu()}")
+    return pins["cases"][name]
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_trajectory_equals_its_pin(name):
+    snap = CASES[name]()
+    assert snap.n_contacts > 20                    # the run has contacts to get wrong
+    assert checksum(snap) == pinned(name)
+
+
+if __name__ == "__main__":
+    print(json.dumps(record(), indent=2))
