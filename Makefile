@@ -10,7 +10,7 @@ BED_IN := $(BED)/particles.csv --contacts $(BED)/contacts.csv --walls $(BED)/wal
 export VTK_DEFAULT_OPENGL_WINDOW := vtkEGLRenderWindow
 export MPLBACKEND := Agg
 
-.PHONY: demo demo-refdem test bench clean
+.PHONY: demo demo-refdem test test-fast bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +37,9 @@ demo-refdem: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(PY) -m pytest
+
+test-fast: $(VENV)/.installed   # a contributor's quick subset: no slow or MPI tests
+	$(PY) -m pytest -m "not slow and not mpi"
 
 bench: $(VENV)/.installed
 	NUMBA_NUM_THREADS=1 $(PY) bench/bench_grid_stress.py

@@ -15,10 +15,10 @@ import pytest
 import stressgrid as sg
 from stressgrid import blocks, sums
 from stressgrid.blocks import Tree
+from mpirun import MPIEXEC, needs_mpi
 
 BED = Path(__file__).resolve().parents[1] / "data" / "lammps_bed"
 A, P, W = BED / "bed.atoms.dump", BED / "bed.pairs.dump", BED / "bed.walls.dump"
-MPIEXEC = Path(sys.executable).with_name("mpiexec")
 SCRIPT = Path(__file__).with_name("mpi") / "split_frame.py"
 ROWS = 100                                   # 1224 contacts: 13 blocks, the last of 24
 
@@ -194,7 +194,7 @@ def _mpi(ranks, out, pairs=P, files=(A, W), extra=(), rows=ROWS):
 LIG = Path(__file__).resolve().parents[1] / "data" / "liggghts_bed"
 
 
-@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+@needs_mpi
 def test_a_liggghts_dump_split_by_bytes_over_1_2_3_ranks_gives_the_same_bits(tmp_path,
                                                                                monkeypatch):
     monkeypatch.setattr(blocks, "BLOCK_ROWS", 50)          # 577 contacts: 12 blocks
@@ -214,7 +214,7 @@ def test_a_liggghts_dump_split_by_bytes_over_1_2_3_ranks_gives_the_same_bits(tmp
             assert got[f"stream_{name}"].tobytes() == serial[name].tobytes(), (ranks, name)
 
 
-@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+@needs_mpi
 def test_a_frame_split_over_1_2_3_ranks_gives_the_same_bits(tmp_path, small_blocks):
     pairs = _shuffled_pairs(tmp_path)
     serial = _fields(sg.read(A, contacts=pairs, walls=W))
@@ -228,7 +228,7 @@ def test_a_frame_split_over_1_2_3_ranks_gives_the_same_bits(tmp_path, small_bloc
             assert got[f"snapshot_{name}"].tobytes() == serial[name].tobytes(), (ranks, name)
 
 
-@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+@needs_mpi
 def test_a_bad_row_on_one_rank_ends_every_rank_with_its_message(tmp_path):
     lines = P.read_text().splitlines(keepends=True)
     bad_at = len(lines) - 40                          # in the last rank's bytes
@@ -270,7 +270,7 @@ def test_block_offsets_find_every_block_start(tmp_path):
         _text.block_offsets(path, 0, len(text), 2000, 64, OneRank())
 
 
-@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+@needs_mpi
 def test_cli_grid_under_mpiexec_writes_the_serial_csv(tmp_path):
     exe = str(Path(sys.executable).with_name("stressgrid"))
     pairs = _shuffled_pairs(tmp_path)

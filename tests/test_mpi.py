@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 import stressgrid as sg
+from mpirun import MPIEXEC, needs_mpi
 
-MPIEXEC = Path(sys.executable).with_name("mpiexec")
 SCRIPT = Path(__file__).parent / "mpi" / "partial_sums_ranks.py"
 
 
-@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) not installed")
+
+@needs_mpi
 @pytest.mark.parametrize("ranks", [2, 3])
 def test_allreduce_of_rank_sums_equals_serial(tmp_path, ranks):
     out = tmp_path / "fields.npz"

@@ -3,7 +3,6 @@ face, deposited beds of the paper's three aspect ratios at rest, and rank indepe
 
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,10 +10,10 @@ from scipy.spatial.transform import Rotation
 
 import refdem
 import stressgrid as sg
+from mpirun import MPIEXEC, needs_mpi
 
 ELASTIC = dict(youngs_modulus=1e7, poisson_ratio=0.25, density=2650.0, friction=0.0,
                damping_ratio=0.0)
-MPIEXEC = Path(sys.executable).with_name("mpiexec")
 
 
 def tilt_of_c_axis(q):
@@ -172,7 +171,7 @@ def test_deposited_ellipsoid_beds_are_at_rest_with_symmetric_bagi_stress(bed):
     assert weber > 5 * bagi
 
 
-@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+@needs_mpi
 def test_ellipsoid_trajectories_do_not_depend_on_the_rank_count(tmp_path):
     case = tmp_path / "agitated.toml"
     case.write_text(BED.format(count=150, ba=0.8, ca=0.6).replace(

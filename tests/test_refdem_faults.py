@@ -16,10 +16,9 @@ import numpy as np
 import pytest
 
 import stressgrid as sg
+from mpirun import MPIEXEC, needs_mpi
 
 EXE = Path(sys.executable).with_name("refdem")
-MPIEXEC = Path(sys.executable).with_name("mpiexec")
-needs_mpi = pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
 
 # 40 spheres dropped into a small box: a few hundred steps take about a second
 CASE = """

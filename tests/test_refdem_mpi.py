@@ -13,7 +13,8 @@ import pytest
 import stressgrid as sg
 
 MPIEXEC = Path(sys.executable).with_name("mpiexec")
-pytestmark = pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+pytestmark = [pytest.mark.mpi,
+              pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")]
 
 # a dense, agitated start: a lattice at solid fraction ~0.3-0.5 in a closed box, 0.5 m/s each
 AGITATED = """
@@ -240,3 +241,12 @@ def test_block_boundaries_follow_the_particles(tmp_path):
     # the two blocks meet on one plane x = cut, inside the particles' extent
     b0, b1 = (mesh.extract_cells(k).bounds for k in range(2))
     assert b0[1] == pytest.approx(b1[0])
+
+
+def test_two_rank_trajectory_equals_its_pin(agitated):
+    """The 2-rank run of the agitated case ends in the pinned state (test_trajectory_pins.py;
+    the pin was recorded from this run before refdem's redesign)."""
+    from test_trajectory_pins import checksum, pinned
+
+    _, runs = agitated
+    assert checksum(sg.read(runs[2] / "final.h5")) == pinned("agitated_2_ranks")

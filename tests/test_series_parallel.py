@@ -11,9 +11,9 @@ import pandas as pd
 import pytest
 
 import stressgrid as sg
+from mpirun import MPIEXEC, needs_mpi
 
 EXE = str(Path(sys.executable).with_name("stressgrid"))
-MPIEXEC = Path(sys.executable).with_name("mpiexec")
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def _cli(args, mpi=None):
     return subprocess.run(cmd, capture_output=True, timeout=120)
 
 
-@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+@needs_mpi
 def test_cli_jobs_and_mpi_ranks_write_the_same_csv(run_h5, tmp_path):
     base = ["series", str(run_h5), "--shape", "2x2x2", "--bounds", "fixed"]
     outs = {}
@@ -83,7 +83,7 @@ def test_cli_jobs_and_mpi_ranks_write_the_same_csv(run_h5, tmp_path):
     assert outs["serial"] == outs["jobs2"] == outs["mpi2"] == outs["mpi3"]
 
 
-@pytest.mark.skipif(not MPIEXEC.exists(), reason="mpich (optional extra) missing")
+@needs_mpi
 def test_mpi_bad_frame_ends_every_rank_with_one_line(tmp_path):
     good = sg.examples.random_assembly(100, seed=1)
     p = tmp_path / "bad.h5"

@@ -38,15 +38,25 @@ def checksum(snap) -> str:
     return h.hexdigest()
 
 
-def _rng_state(seed, n, box, r0):
+def _rng_state(seed, n, box, r0, jiggle=0.1):
     rng = np.random.default_rng(seed)
     side = int(np.ceil(n ** (1 / 3)))
     g = (np.arange(side) + 0.5) * (box / side)
     x = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)[:n]
-    x = x + rng.uniform(-0.1, 0.1, x.shape) * r0
+    x = x + rng.uniform(-jiggle, jiggle, x.shape) * r0
     v = rng.normal(0, 0.3, x.shape)
     w = rng.normal(0, 30.0, x.shape)
     return rng, x, v, w
+
+
+def _advance(sim, steps, chunk=100):
+    """Advance; return the final snapshot and the contact-steps seen (pairs, walls), sampled
+    every ``chunk`` steps."""
+    seen = np.zeros(2, np.int64)
+    for _ in range(steps // chunk):
+        sim.advance(chunk)
+        seen += np.asarray(sim.counts[:2])
+    return sim.snapshot(), seen
 
 
 MATERIAL = dict(youngs_modulus=1e7, poisson_ratio=0.25, density=2650.0, friction=0.5,
@@ -54,27 +64,25 @@ MATERIAL = dict(youngs_modulus=1e7, poisson_ratio=0.25, density=2650.0, friction
 
 
 def spheres():
-    rng, x, v, w = _rng_state(11, 125, 0.012, 1e-3)
-    radius = 1e-3 * rng.uniform(0.95, 1.05, len(x))
-    box = dict(lo=[0, 0, 0], hi=[0.012, 0.012, 0.012], walls=["x-", "x+", "y-", "y+", "z-"])
+    rng, x, v, w = _rng_state(11, 125, 0.0106, 1e-3, jiggle=0.02)
+    radius = 1e-3 * rng.uniform(0.97, 1.0, len(x))
+    box = dict(lo=[0, 0, 0], hi=[0.0106, 0.0106, 0.0106], walls=["x-", "x+", "y-", "y+", "z-"])
     sim = refdem.Simulation.from_state(x, radius, v=v, w=w, material=MATERIAL, container=box,
                                        run=dict(dt=2e-6, steps=1), progress=False)
-    sim.advance(1500)
-    return sim.snapshot()
+    return _advance(sim, 1500)
 
 
 def ellipsoids():
     from scipy.spatial.transform import Rotation
 
-    rng, x, v, w = _rng_state(12, 64, 0.012, 1.4e-3)
-    radius = 1.2e-3 * rng.uniform(0.95, 1.05, len(x))
+    rng, x, v, w = _rng_state(12, 64, 0.0098, 1.2e-3, jiggle=0.01)
+    radius = 1.2e-3 * rng.uniform(0.97, 1.0, len(x))
     semi = radius[:, None] * np.array([1.0, 0.8, 0.6])
     q = Rotation.random(len(x), random_state=7).as_quat(scalar_first=True)
-    box = dict(lo=[0, 0, 0], hi=[0.012, 0.012, 0.012], walls=["x-", "x+", "y-", "y+", "z-"])
+    box = dict(lo=[0, 0, 0], hi=[0.0098, 0.0098, 0.0098], walls=["x-", "x+", "y-", "y+", "z-"])
     sim = refdem.Simulation.from_state(x, radius, v=v, w=w, semi=semi, q=q, material=MATERIAL,
                                        container=box, run=dict(dt=2e-6, steps=1), progress=False)
-    sim.advance(600)
-    return sim.snapshot()
+    return _advance(sim, 4000)
 
 
 CASES = {"spheres": spheres, "ellipsoids": ellipsoids}
@@ -82,7 +90,8 @@ CASES = {"spheres": spheres, "ellipsoids": ellipsoids}
 
 def record():
     """Write the pins (run by hand: ``python tests/test_trajectory_pins.py``)."""
-    pins = {"cpu": host_cpu(), "cases": {name: checksum(make()) for name, make in CASES.items()}}
+    pins = {"cpu": host_cpu(),
+            "cases": {name: checksum(make()[0]) for name, make in CASES.items()}}
     old = json.loads(PINS.read_text()) if PINS.exists() else {}
     pins["cases"].update({k: v for k, v in old.get("cases", {}).items() if k not in CASES})
     PINS.write_text(json.dumps(pins, indent=2) + "\n")
@@ -98,8 +107,8 @@ def pinned(name):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_trajectory_equals_its_pin(name):
-    snap = CASES[name]()
-    assert snap.n_contacts > 20                    # the run has contacts to get wrong
+    snap, seen = CASES[name]()
+    assert seen[0] > 150 and seen[1] > 50          # pair and wall contacts to get wrong
     assert checksum(snap) == pinned(name)
 
 

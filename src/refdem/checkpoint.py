@@ -235,7 +235,7 @@ def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, overwri
     """Write a checkpoint (rank 0; ``rows`` in id order as ``save_checkpoint`` gathers them)
     through an atomic output: a failed or interrupted write leaves no file under ``path``."""
     import h5py
-    from stressgrid.output.files import atomic_output
+    from stressgrid.output import atomic_output
 
     with atomic_output(path, overwrite) as tmp, h5py.File(tmp, "w") as f:
         f.attrs["format"] = FORMAT

@@ -19,7 +19,7 @@ import numpy as np
 
 import stressgrid as sg
 from stressgrid.errors import InputError
-from stressgrid.output.files import atomic_output, check_targets
+from stressgrid.output import atomic_output, check_targets
 
 from . import checkpoint as ckpt
 from . import config as cfg

@@ -11,7 +11,7 @@ import numpy as np
 
 import stressgrid as sg
 from stressgrid.field import COMPONENTS
-from stressgrid.output.files import write_csv
+from stressgrid.output import write_csv
 
 
 class UsageError(sg.InputError):
@@ -199,12 +199,11 @@ def _open_input(args):
 
 def _options(args):
     """The reader options the flags give, each checked against the format that will read."""
-    from stressgrid.io._registry import registry, resolve
-    from stressgrid.io.base import accepted_options
+    from stressgrid.io import format_of, format_specs, reader_options
 
-    if args.format is not None and args.format not in registry():
+    if args.format is not None and args.format not in format_specs():
         raise UsageError(f"--format: unknown format {args.format!r}, expected one of "
-                         f"{', '.join(sorted(registry()))} (see `stressgrid formats`)")
+                         f"{', '.join(format_specs())} (see `stressgrid formats`)")
     options = {}
     flags = {}
     if args.box:
@@ -265,10 +264,8 @@ def _options(args):
         flags["periodic"] = "--periodic"
     first = Path(args.input) if isinstance(args.input, (str, Path)) else None
     if flags and first is not None and first.is_file():
-        from stressgrid.io._compressed import plain_path
-
-        cls = resolve(plain_path(first), args.format).cls
-        known = accepted_options(cls)
+        cls = format_of(first, args.format).cls
+        known = reader_options(cls)
         for key, flag in flags.items():
             if key not in known:
                 raise UsageError(f"{flag}: does not apply to format '{cls.format_name}' "
@@ -495,7 +492,7 @@ def cmd_plot(args):
 
 
 def cmd_series(args):
-    from stressgrid._progress import Progress
+    from stressgrid.output import Progress
     from stressgrid.output.plots import plot_series, plot_slice, slice_range
 
     out, plot, pvd = _targets(args, ("-o", args.output, (".csv",)),
@@ -688,10 +685,10 @@ def _write_vtp(snap, parts, overwrite):
 
 
 def cmd_convert(args):
-    from stressgrid._progress import Progress
+    from stressgrid.output import Progress
     from stressgrid.io import table as table_io
     from stressgrid.output import check_target
-    from stressgrid.output.files import check_targets
+    from stressgrid.output import check_targets
 
     out = Path(args.output)
     suffix = out.suffix.lower()
@@ -762,9 +759,9 @@ def cmd_convert(args):
 
 
 def cmd_formats(args):
-    from stressgrid.io._registry import registry
+    from stressgrid.io import format_specs
 
-    for name, spec in sorted(registry().items()):
+    for name, spec in format_specs().items():
         how = []
         if spec.sniff is not None:
             how.append("content")

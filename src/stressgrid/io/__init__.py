@@ -21,12 +21,34 @@ from .base import Frames, Reader
 from .hdf5 import FrameWriter
 
 __all__ = ["read", "open", "write", "formats", "register_reader", "Reader", "Frames",
-           "FrameWriter"]
+           "FrameWriter", "format_specs", "format_of", "reader_options"]
 
 
 def formats() -> dict:
     """Known formats: name -> description."""
     return {name: spec.description for name, spec in sorted(registry().items())}
+
+
+def format_specs() -> dict:
+    """Known formats: name -> ReaderSpec (``name``, ``cls``, ``extensions``, ``sniff``,
+    ``description``)."""
+    return dict(sorted(registry().items()))
+
+
+def format_of(path, format=None):
+    """The ReaderSpec that reads ``path`` (an explicit ``format=`` first, then the file's content,
+    then its extension; a compressed file by its decompressed content)."""
+    p = Path(path)
+    return resolve(plain_path(p) if p.is_file() else p, format)
+
+
+def reader_options(format) -> list:
+    """The keyword options of a format's reader (a name, a ReaderSpec or a Reader class)."""
+    from .base import accepted_options
+
+    if isinstance(format, str):
+        format = resolve(Path("."), format)
+    return accepted_options(getattr(format, "cls", format))
 
 
 def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # noqa: A001
