@@ -14,6 +14,8 @@ import pytest
 
 import bad_inputs
 
+pytestmark = pytest.mark.slow  # more than about 5 s (make test-fast leaves it out)
+
 EXE = str(Path(sys.executable).with_name("stressgrid"))
 ENV = {**os.environ, "MPLBACKEND": "Agg", "VTK_DEFAULT_OPENGL_WINDOW": "vtkEGLRenderWindow"}
 

@@ -73,6 +73,7 @@ def test_series_follow_fixed_plot_and_movie(run_h5, tmp_path):
     assert counts[0] == 600 and counts[2] < 600
 
 
+@pytest.mark.slow
 def test_plot_zebra_horizontal_and_isosurface(tmp_path):
     zebra = tmp_path / "zebra.png"
     run("plot", *TABLES, "--shape", "6x6x8", "--slice", "z=0.005", "--style", "zebra", "-o", zebra)

@@ -222,10 +222,10 @@ def test_additivity_over_cells_and_weber_failure():
 def test_kinetic_term():
     snap = sg.examples.random_assembly(40, seed=4)
     region = sg.default_region(snap)
-    sigma, kin = sg.stress(snap, "bagi", region=region, kinetic=True)
+    kin = sg.kinetic_stress(snap, region=region)
     m, v = snap.mass, snap.v
     vbar = (m[:, None] * v).sum(0) / m.sum()
     vp = v - vbar
     want = -np.einsum("p,pi,pj->ij", m, vp, vp) / region.volume
     assert_close(kin, want)
-    assert_close(sigma, sg.stress(snap, "bagi", region=region))
+    assert sg.stress(snap, "bagi", region=region).shape == (3, 3)     # one return type

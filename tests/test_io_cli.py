@@ -205,7 +205,7 @@ def test_particles_and_contacts_vtk(tmp_path):
     from stressgrid.output.vtk import write_contacts, write_particles
 
     snap = sg.examples.random_assembly(27, seed=2)
-    pp = write_particles(snap, tmp_path / "p.vtp")
+    pp = write_particles(snap, tmp_path / "p.vtp", stress=sg.particle_stress(snap))
     cp = write_contacts(snap, tmp_path / "c.vtp")
     parts = pv.read(pp)
     assert parts.n_points == snap.n_particles

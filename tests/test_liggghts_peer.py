@@ -26,6 +26,8 @@ import pytest
 import refdem
 import stressgrid as sg
 
+pytestmark = pytest.mark.slow  # more than about 5 s (make test-fast leaves it out)
+
 DATA = Path(__file__).resolve().parent / "data" / "liggghts_peer"
 CASE = DATA / "case.toml"
 DECK = DATA / "in.peer"

@@ -12,6 +12,8 @@ import pytest
 
 import stressgrid as sg
 
+pytestmark = pytest.mark.slow  # more than about 5 s (make test-fast leaves it out)
+
 STUDY = Path(__file__).resolve().parents[1] / "examples" / "paper" / "study.py"
 
 

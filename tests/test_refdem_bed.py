@@ -11,6 +11,8 @@ import pytest
 import refdem
 import stressgrid as sg
 
+pytestmark = pytest.mark.slow  # more than about 5 s (make test-fast leaves it out)
+
 CASE = """
 [material]
 youngs_modulus = 1.0e7

@@ -8,6 +8,8 @@ from scipy.spatial.transform import Rotation
 
 from refdem.physics import ellipsoid as E
 
+pytestmark = pytest.mark.slow  # more than about 5 s (make test-fast leaves it out)
+
 ASPECTS = [(1.0, 0.8, 0.6), (1.0, 0.8, 0.4), (1.0, 0.6, 0.4)]
 
 

@@ -159,6 +159,7 @@ def bed(request, tmp_path_factory):
     return result, sg.read(d / "out" / "final.h5")
 
 
+@pytest.mark.slow
 def test_deposited_ellipsoid_beds_are_at_rest_with_symmetric_bagi_stress(bed):
     result, snap = bed
     assert result.at_rest

@@ -299,12 +299,12 @@ def test_every_misuse_of_the_issue_is_in_the_table():
 INJECT = """
 import os
 if os.environ.get("REFDEM_TEST_FAULT") and os.environ.get("PMI_RANK", "1") == "1":
-    import refdem.simulation as _s
+    import refdem.neighbours as _n
 
     def _fault(self, *args, **kwargs):
         raise {exc}("injected fault")
 
-    _s.Simulation._build_list = _fault
+    _n.PairList.build = _fault
 """
 
 
@@ -372,9 +372,9 @@ def test_outputs_are_published_only_when_complete(base, tmp_path, monkeypatch):
             sim.save_checkpoint(tmp_path / "ck.h5")
     assert not (tmp_path / "ck.h5").exists()
     with monkeypatch.context() as m:
-        m.setattr(refdem.simulation.csv, "DictWriter", disk_full)
+        m.setattr(refdem.writers.csv, "DictWriter", disk_full)
         with pytest.raises((OSError, ValueError), match="No space left"):
-            sim._write_csv(tmp_path / "energy.csv", [{"a": 1}])
+            refdem.writers.write_csv(tmp_path / "energy.csv", [{"a": 1}])
     assert not (tmp_path / "energy.csv").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["state.data"]
     assert not leftovers(tmp_path)

@@ -22,7 +22,8 @@ __all__ = ["Simulation", "RunResult", "RunError", "Interrupted", "Case", "Config
 
 
 _MODULES = ("cli", "config", "errors", "materials", "parallel", "placement", "simulation",
-            "checkpoint", "kernels", "physics")
+            "checkpoint", "kernels", "physics", "state", "shapes", "neighbours", "observe",
+            "writers")
 
 
 def __getattr__(name):

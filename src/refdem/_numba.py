@@ -17,3 +17,7 @@ njit = numba.njit(**OPTIONS)
 # for scalar laws called inside loops that must vectorise: inlined by numba itself (LLVM does not
 # inline through numba's call wrapper early enough for its loop vectoriser)
 inline_njit = numba.njit(inline="always", **OPTIONS)
+# the integrator's updates (v += F h/m, x += v dt): no fast-math flags at all, so every update is
+# rounded exactly (no fused multiply-add), with the same result whether it runs inside the
+# one-rank step loop or is called step by step by the several-rank path
+exact_njit = numba.njit(cache=True)

@@ -232,10 +232,13 @@ def check_case(ck: Checkpoint, case, overrides=False):
 
 
 def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, overwrite=False):
-    """Write a checkpoint (rank 0; ``rows`` in id order as ``save_checkpoint`` gathers them)
+    """Write a checkpoint (rank 0; ``rows`` in id order as ``save_checkpoint`` gathers them, in
+    :data:`refdem.state.CHECKPOINT`'s columns)
     through an atomic output: a failed or interrupted write leaves no file under ``path``."""
     import h5py
     from stressgrid.output import atomic_output
+
+    from .state import CHECKPOINT
 
     with atomic_output(path, overwrite) as tmp, h5py.File(tmp, "w") as f:
         f.attrs["format"] = FORMAT
@@ -246,18 +249,15 @@ def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, overwri
         f.attrs["ranks"] = ranks
         f.attrs["case_count"] = case.particles.count
         f.attrs["material"] = json.dumps(asdict(case.material))
-        f["ids"] = rows[:, 0].astype(np.int64)
-        f["radius"] = rows[:, 1]
-        f["x"] = rows[:, 4:7]
-        f["v"] = rows[:, 7:10]
-        f["w"] = rows[:, 10:13]
-        f["whist"] = rows[:, 13:31].reshape(-1, 6, 3)
-        f["F"] = rows[:, 31:34]
-        f["T"] = rows[:, 34:37]
+        c = CHECKPOINT
+        f["ids"] = rows[:, c["gid"]][:, 0].astype(np.int64)
+        f["radius"] = rows[:, c["radius"]][:, 0]
+        for name in ("x", "v", "w", "F", "T"):
+            f[name] = rows[:, c[name]]
+        f["whist"] = rows[:, c["whist"]].reshape(-1, 6, 3)
         f["slots"] = slots
         f["energy"] = energy
         if ellipsoid:
-            f["semi"] = rows[:, 37:40]
-            f["q"] = rows[:, 40:44]
-            f["L"] = rows[:, 44:47]
+            for name in ("semi", "q", "L"):
+                f[name] = rows[:, c[name]]
     return Path(path)

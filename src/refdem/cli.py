@@ -80,7 +80,7 @@ def _load(path, comm):
 def _outputs_note(out_dir):
     from pathlib import Path
 
-    from refdem.simulation import OUTPUT_NAMES
+    from refdem.writers import OUTPUT_NAMES
 
     out = Path(out_dir)
     if not out.exists():
@@ -127,7 +127,8 @@ def cmd_run(args, comm):
             from refdem.checkpoint import read_on_all_ranks
 
             ck = read_on_all_ranks(args.restart, case, args.restart_overrides, comm)
-        from refdem.simulation import Simulation, check_outputs
+        from refdem.simulation import Simulation
+        from refdem.writers import check_outputs
 
         out = args.out if args.out is not None else case.output.dir
         with collective(comm):           # every target, before any work

@@ -44,11 +44,14 @@ def raised_on_all_ranks(exc) -> bool:
     return bool(getattr(exc, "all_ranks", False))
 
 
+class DecompositionError(ValueError):
+    """The blocks cannot be made wide enough for the particles (refdem.parallel raises it)."""
+
+
 def is_user_error(exc) -> bool:
     """An error of the input, the files or the run (exit 1, ``refdem: error: ...``), not a bug
     (``refdem: internal error: ...``)."""
     from .config import ConfigError
-    from .parallel import DecompositionError
 
     if isinstance(exc, PeerError):
         return exc.user_error

@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from .errors import PeerError, describe, on_all_ranks
+from .errors import DecompositionError, PeerError, describe, on_all_ranks
 
 
 class _SelfComm:
@@ -136,10 +136,6 @@ def auto_blocks(size, span):
             if best is None or key < best[0]:
                 best = (key, (px, py, pz))
     return best[1]
-
-
-class DecompositionError(ValueError):
-    """The blocks cannot be made wide enough for the particles."""
 
 
 class Domain:
@@ -296,12 +292,12 @@ class Domain:
         return None
 
     # ------------------------------------------------------------------ migration
-    def migrate(self, rows, slot_rows, slot_count):
-        """Send each owned particle's ``rows`` (float64, one row each; column 0 unused here)
-        and its ``slot_count`` history rows (``slot_rows``, in particle order) to the owner of
-        its position ``rows[:, 4:7]``. Returns the rows, history rows and counts this rank owns
-        now (in rank order of their senders)."""
-        dest = self.owner(rows[:, 4:7])
+    def migrate(self, rows, slot_rows, slot_count, position):
+        """Send each owned particle's ``rows`` (float64, one row each) and its ``slot_count``
+        history rows (``slot_rows``, in particle order) to the owner of its position, the
+        columns ``rows[:, position]``. Returns the rows, history rows and counts this rank
+        owns now (in rank order of their senders)."""
+        dest = self.owner(rows[:, position])
         self.migrated = int(np.count_nonzero(dest != self.rank))
         if self.size == 1:
             return rows, slot_rows, slot_count

@@ -6,8 +6,8 @@ grid-resolution sweeps.
 """
 
 from . import examples
-from .compute import (compare, default_region, grid_stress, particle_stress, series,
-                      stress, sweep)
+from .compute import (compare, default_region, grid_stress, kinetic_stress, particle_stress,
+                      series, stress, sweep)
 from .diagnostics import self_checks
 from .errors import ArgumentTypeError, InputError, ReadError, StressgridError, UnknownFormatError
 from .field import COMPONENTS, StressField
@@ -27,7 +27,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Snapshot", "Box", "Region", "Grid", "StressField", "PartialSums", "FORMULAS", "ADDITIVE",
-    "COMPONENTS", "stress", "grid_stress", "compare", "sweep", "series", "partial_sums", "rai",
+    "COMPONENTS", "stress", "kinetic_stress", "grid_stress", "compare", "sweep", "series", "partial_sums", "rai",
     "asymmetry", "principal", "mean_stress", "deviatoric_stress", "k0", "symmetric", "skew",
     "kinematics", "self_checks", "particle_stress", "default_region", "examples", "InputError", "ReadError",
     "StressgridError", "UnknownFormatError", "ArgumentTypeError", "infer_walls", "box_planes", "read", "open", "write", "FrameWriter", "formats", "register_reader", "__version__",

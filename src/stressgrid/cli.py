@@ -678,7 +678,7 @@ def _vtp_parts(base, snap):
 def _write_vtp(snap, parts, overwrite):
     from stressgrid.output.vtk import write_contacts, write_particles, write_wall_contacts
 
-    write_particles(snap, parts[0], overwrite=overwrite)
+    write_particles(snap, parts[0], overwrite=overwrite, stress=sg.particle_stress(snap))
     write_contacts(snap, parts[1], overwrite=overwrite)
     if len(parts) > 2:
         write_wall_contacts(snap, parts[2], overwrite=overwrite)

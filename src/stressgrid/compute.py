@@ -15,7 +15,7 @@ from .snapshot import Snapshot
 from .stream import FrameStream
 from .sums import partial_sums, sides
 
-__all__ = ["stress", "grid_stress", "compare", "sweep", "default_region", "region_counts",
+__all__ = ["stress", "kinetic_stress", "grid_stress", "compare", "sweep", "default_region", "region_counts",
            "particle_stress", "series"]
 
 
@@ -93,7 +93,7 @@ def _not_empty(ps, reg):
 
 
 def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
-           kinetic=False, comm=None):
+           comm=None):
     """Average stress tensor of one formula over one region (SPEC §3).
 
     Parameters
@@ -108,15 +108,14 @@ def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kine
     origin : 3 floats
         Origin o of Drescher's and De Saxcé's formulas.
     kinematics : "auto", "data" or "derived"
-    kinetic : bool
-        Also return the kinetic (streaming) term, separately.
     comm : mpi4py communicator, optional
         Split the frame's contacts over the ranks (see :func:`stressgrid.partial_sums`); every
         rank gets the result, bitwise the same whatever the number of ranks.
 
     Returns
     -------
-    (3, 3) array, or ``(sigma, sigma_kinetic)`` with ``kinetic=True``.
+    (3, 3) array in Pa, force index first, tension positive. The kinetic (streaming) term is
+    apart: :func:`kinetic_stress`.
 
     Examples
     --------
@@ -130,12 +129,22 @@ def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kine
     reg = _region(base, region)
     v = _volume(volume)
     ps = partial_sums(snap, reg, origin=origin, formulas=(name,), kinematics=kinematics,
-                      kinetic=kinetic, comm=comm)
+                      comm=comm)
     _not_empty(ps, reg)
-    sigma = _finite(ps.sigma(name, volume=v)[0], name)
-    if kinetic:
-        return sigma, _finite(ps.kinetic(volume=v)[0], "kinetic")
-    return sigma
+    return _finite(ps.sigma(name, volume=v)[0], name)
+
+
+def kinetic_stress(snap, region=None, volume=None, comm=None):
+    """The kinetic (streaming) stress ``-(1/V) sum m v' (x) v'`` of the particles in a region,
+    ``v'`` the velocity about the region's mass-weighted mean (SPEC §3), (3, 3) in Pa; the
+    formulas' stress does not include it."""
+    base = _check_snapshot(snap)
+    reg = _region(base, region)
+    v = _volume(volume)
+    ps = partial_sums(snap, reg, formulas=("bagi",), kinetic=True, contact_terms=False,
+                      comm=comm)
+    _not_empty(ps, reg)
+    return _finite(ps.kinetic(volume=v)[0], "kinetic")
 
 
 def _grid(snap, shape, bounds):

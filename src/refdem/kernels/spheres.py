@@ -20,9 +20,8 @@ read back by ``slots_to_list``.
 import math
 
 import numpy as np
-from numba import njit as _plain_njit
 
-from .._numba import njit
+from .._numba import exact_njit, njit
 from ..physics.hertz_mindlin import contact
 
 # status codes
@@ -583,7 +582,7 @@ def force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s
     check_finite(F, T, nown, counts)
 
 
-@_plain_njit(cache=True)
+@exact_njit
 def kick(v, w, F, T, mass, inertia, nown, h):
     """Half (or whole) kick of the owned particles: v += F/m h, w += T/I h (spheres: no
     gyroscopic term)."""
@@ -595,7 +594,7 @@ def kick(v, w, F, T, mass, inertia, nown, h):
             w[i, a] += T[i, a] * ii
 
 
-@_plain_njit(cache=True)
+@exact_njit
 def kick_drift(x, v, w, F, T, mass, inertia, nown, h, dt, x_ref, half2):
     """A half kick then a drift of the owned particles, in one pass. Returns True when one has
     moved more than half the skin (``half2`` is its square) since the last rebuild."""

@@ -68,12 +68,12 @@ def write_field(field, path, overwrite=False):
     return _save(field_to_image(field), p, overwrite)
 
 
-def particles_to_polydata(snap, stress=True):
+def particles_to_polydata(snap, stress=None):
     """Particles as points with id, radius or semi-axes (and quaternion), velocity, angular
-    velocity, mass and, when ``stress``, each particle's Bagi stress (9 components)."""
+    velocity, mass and, when ``stress`` (an (n, 3, 3) array, e.g.
+    :func:`stressgrid.particle_stress`) is given, each particle's stress (9 components, its zz
+    component and its mean stress p)."""
     import pyvista as pv
-
-    from ..compute import particle_stress
 
     poly = pv.PolyData(np.ascontiguousarray(snap.x))
     poly.point_data["id"] = snap.ids
@@ -86,8 +86,8 @@ def particles_to_polydata(snap, stress=True):
     poly.point_data["velocity"] = snap.v
     poly.point_data["angular_velocity"] = snap.w
     poly.point_data["mass"] = snap.mass
-    if stress:
-        ps = particle_stress(snap)
+    if stress is not None:
+        ps = np.asarray(stress, dtype=np.float64).reshape(-1, 3, 3)
         poly.point_data["bagi_stress"] = ps.reshape(-1, 9)
         poly.point_data["bagi_s_zz"] = ps[:, 2, 2]
         poly.point_data["bagi_p"] = mean_stress(ps)
@@ -144,7 +144,7 @@ def write_wall_contacts(snap, path, overwrite=False):
     return _save(wall_contacts_to_polydata(snap), p, overwrite)
 
 
-def write_particles(snap, path, overwrite=False, stress=True):
+def write_particles(snap, path, overwrite=False, stress=None):
     p = _target(path, ".vtp", overwrite)
     return _save(particles_to_polydata(snap, stress=stress), p, overwrite)
 

@@ -1,0 +1,143 @@
+"""What a run shows: its state as stressgrid snapshots (gathered on rank 0, or this rank's
+part for partial sums) and the in-run stress field of the case's [grid], through stressgrid's
+public API only (``sg.Snapshot``, ``sg.partial_sums``, ``sg.StressField``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import stressgrid as sg
+
+from .kernels import spheres as K
+
+__all__ = ["output_rows", "snapshot_of", "local_snapshot", "grid_bounds", "stress_field",
+           "grid_rows"]
+
+
+def output_rows(sim):
+    """This rank's part of the output (its owned particles, the contacts whose lower-gid
+    particle it owns, its wall contacts), as float64 rows."""
+    st, pl = sim.state, sim.pairs
+    n = st.nown
+    a = st.F[:n] / st.mass[:n, None]
+    dw = sim.model.angular_acceleration(st)
+    cols = [st.gid[:n, None].astype(float), st.x[:n], st.v[:n], st.w[:n], a, dw,
+            st.mass[:n, None], st.radius[:n, None]]
+    if st.ellipsoid:
+        cols += [st.semi[:n], st.q[:n]]
+    prow = np.concatenate(cols, axis=1)
+    npair, nwall = int(sim.counts[K.C_PAIRS]), int(sim.counts[K.C_WALLS])
+    ra, rb = pl.rec_a[:npair], pl.rec_b[:npair]
+    keep = ra < n
+    crow = np.concatenate([st.gid[ra[keep], None].astype(float),
+                           st.gid[rb[keep], None].astype(float),
+                           pl.rec_c[:npair][keep], pl.rec_f[:npair][keep]], axis=1)
+    wi = pl.rec_w_i[:nwall]
+    wrow = np.concatenate([st.gid[wi, None].astype(float),
+                           pl.rec_w_k[:nwall, None].astype(float),
+                           pl.rec_w_c[:nwall], pl.rec_w_f[:nwall]], axis=1)
+    return prow, crow, wrow
+
+
+def snapshot_of(sim, rows):
+    """The gathered Snapshot of every rank's ``output_rows`` (on rank 0; None elsewhere)."""
+    prow, crow, wrow = (sim.dom.gather_rows(r) for r in rows)
+    if sim.rank != 0:
+        return None
+    ellipsoid = sim.state.ellipsoid
+    prow = prow[np.argsort(prow[:, 0], kind="stable")]
+    crow = crow[np.lexsort((crow[:, 1], crow[:, 0]))]
+    wrow = wrow[np.lexsort((wrow[:, 1], wrow[:, 0]))]
+    p = {"id": prow[:, 0].astype(np.int64)}
+    names = ("x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "ax", "ay", "az", "dwx",
+             "dwy", "dwz", "mass", "radius")
+    if ellipsoid:
+        names = names + ("a", "b", "c", "q0", "q1", "q2", "q3")
+        prow[:, 21:25] /= np.linalg.norm(prow[:, 21:25], axis=1)[:, None]
+    for k, name in enumerate(names):
+        p[name] = prow[:, 1 + k]
+    if ellipsoid:
+        del p["radius"]                 # the semi-axes say it
+    contacts = {"i": crow[:, 0].astype(np.int64), "j": crow[:, 1].astype(np.int64)}
+    walls = {"i": wrow[:, 0].astype(np.int64),
+             "wall": np.array(sim.walls.names, dtype=object)[wrow[:, 1].astype(np.int64)]}
+    for k, name in enumerate(("cx", "cy", "cz", "fx", "fy", "fz")):
+        contacts[name] = crow[:, 2 + k]
+        walls[name] = wrow[:, 2 + k]
+    return sg.Snapshot(p, contacts, walls, gravity=sim.gravity, time=sim.time,
+                       step=sim.step, walls=True, domain=(sim.walls.lo, sim.walls.hi),
+                       source={"format": "refdem", "case": sim.case.source})
+
+
+def local_snapshot(sim) -> sg.Snapshot:
+    """This rank's owned particles and ghosts with every contact it computed (for
+    ``stressgrid.partial_sums(..., owned=...)``); the ghosts' accelerations are zero."""
+    st, pl = sim.state, sim.pairs
+    nloc, n = len(st.gid), st.nown
+    acc = np.zeros((nloc, 3))
+    dw = np.zeros((nloc, 3))
+    acc[:n] = st.F[:n] / st.mass[:n, None]
+    dw[:n] = sim.model.angular_acceleration(st)
+    p = {"id": st.gid, "mass": st.mass}
+    if st.ellipsoid:
+        for k, c in enumerate("abc"):
+            p[c] = st.semi[:, k]
+        q = st.q / np.linalg.norm(st.q, axis=1)[:, None]
+        for k in range(4):
+            p[f"q{k}"] = q[:, k]
+    else:
+        p["radius"] = st.radius
+    for a, c in enumerate("xyz"):
+        p[c] = st.x[:, a]
+        p["v" + c] = st.v[:, a]
+        p["w" + c] = st.w[:, a]
+        p["a" + c] = acc[:, a]
+        p["dw" + c] = dw[:, a]
+    npair, nwall = int(sim.counts[K.C_PAIRS]), int(sim.counts[K.C_WALLS])
+    ra, rb = pl.rec_a[:npair], pl.rec_b[:npair]
+    contacts = {"i": st.gid[ra], "j": st.gid[rb]}
+    wi = pl.rec_w_i[:nwall]
+    walls = {"i": st.gid[wi],
+             "wall": np.array(sim.walls.names, dtype=object)[pl.rec_w_k[:nwall]]}
+    for a, c in enumerate("xyz"):
+        contacts["c" + c] = pl.rec_c[:npair, a]
+        contacts["f" + c] = pl.rec_f[:npair, a]
+        walls["c" + c] = pl.rec_w_c[:nwall, a]
+        walls["f" + c] = pl.rec_w_f[:nwall, a]
+    return sg.Snapshot(p, contacts, walls, gravity=sim.gravity, time=sim.time,
+                       step=sim.step, walls=True, domain=(sim.walls.lo, sim.walls.hi))
+
+
+def grid_bounds(sim):
+    """The [grid]'s bounds: the container, or the particles' current extent (collective)."""
+    if sim.case.grid.bounds == "container":
+        return sim.walls.lo.copy(), sim.walls.hi.copy()
+    st = sim.state
+    n = st.nown
+    return sim.dom.bounding_box(st.x[:n], st.radius[:n])
+
+
+def stress_field(sim, formula=None) -> sg.StressField:
+    """The [grid]'s stress now, every rank summing its own particles (its ghosts' and walls'
+    contacts as external) and one Allreduce adding them (collective)."""
+    g = sim.case.grid
+    formula = formula or g.formula
+    lo, hi = grid_bounds(sim)
+    grid = sg.Grid(lo, hi, g.shape)
+    snap = local_snapshot(sim)
+    owned = np.zeros(len(sim.state.gid), np.bool_)
+    owned[:sim.state.nown] = True
+    ps = sg.partial_sums(snap, grid, formulas=[formula], owned=owned)
+    sim.dom.allreduce_sum(ps.buffer)
+    return sg.StressField(ps, formula)
+
+
+def grid_rows(sim):
+    """The [grid]'s field now as table rows with the step and time (rank 0; [] elsewhere)."""
+    field = stress_field(sim)
+    if sim.rank != 0:
+        return []
+    t = field.to_frame()
+    t.insert(0, "step", sim.step)
+    t.insert(1, "time", sim.time)
+    return t.to_dict("records")

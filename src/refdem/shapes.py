@@ -1,0 +1,118 @@
+"""The particle shapes: the kernels each one steps with, and how its rotation is integrated.
+
+A model's methods take the simulation's parts by name (``sim.state``, ``sim.pairs``,
+``sim.walls``, ``sim.prm``, ``sim.gravity``, the ``energy``/``counts``/``stats`` accumulators) and
+hand the compiled kernels their arrays; the argument lists of the kernels are written here once
+per shape, nowhere else.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .kernels import ellipsoids as KE
+from .kernels import spheres as K
+
+__all__ = ["SphereModel", "EllipsoidModel", "model_for"]
+
+
+class SphereModel:
+    """Spheres: scalar moments of inertia, angular velocity integrated directly."""
+
+    ellipsoid = False
+    name = "sphere"
+
+    def force_step(self, sim, record):
+        st, pl, wl = sim.state, sim.pairs, sim.walls
+        K.force_step(st.x, st.v, st.w, st.radius, st.mass, sim.gravity, st.nown, pl.proc,
+                     pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.p, wl.n, st.F, st.T,
+                     sim.prm, sim.energy, record, pl.rec_a, pl.rec_b, pl.rec_c, pl.rec_f,
+                     pl.rec_w_i, pl.rec_w_k, pl.rec_w_c, pl.rec_w_f, sim.counts)
+
+    def kick(self, sim, h):
+        st = sim.state
+        K.kick(st.v, st.w, st.F, st.T, st.mass, st.inertia, st.nown, h)
+
+    def kick_drift(self, sim, h, dt, half2):
+        st = sim.state
+        return K.kick_drift(st.x, st.v, st.w, st.F, st.T, st.mass, st.inertia, st.nown, h, dt,
+                            sim.pairs.x_ref, half2)
+
+    def advance_block(self, sim, left):
+        st, pl, wl = sim.state, sim.pairs, sim.walls
+        return K.advance_block(
+            left, st.x, st.v, st.w, st.radius, st.mass, st.inertia, sim.gravity, st.nown,
+            pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.p, wl.n, st.F, st.T,
+            pl.x_ref, sim.prm, sim.energy, pl.rec_a, pl.rec_b, pl.rec_c, pl.rec_f, pl.rec_w_i,
+            pl.rec_w_k, pl.rec_w_c, pl.rec_w_f, sim.counts, True)
+
+    def forward_orientations(self, sim, exchange, idx):
+        """Ghost orientations after a ghost update: spheres have none."""
+
+    def angular_acceleration(self, st):
+        """dw/dt of the owned particles: T / I."""
+        n = st.nown
+        return st.T[:n] / st.inertia[:n, None]
+
+    def rotational_energy(self, st):
+        n = st.nown
+        return 0.5 * float(np.sum(st.inertia[:n, None] * st.w[:n] ** 2))
+
+
+class EllipsoidModel(SphereModel):
+    """Three-axis ellipsoids: principal moments, angular momentum integrated and the angular
+    velocity derived from it (Euler's equations)."""
+
+    ellipsoid = True
+    name = "ellipsoid"
+
+    def force_step(self, sim, record):
+        st, pl, wl = sim.state, sim.pairs, sim.walls
+        KE.force_step(st.x, st.v, st.w, st.M, st.semi, st.radius, st.mass, st.inertia,
+                      sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
+                      st.whist, wl.p, wl.n, st.F, st.T, sim.prm, sim.energy, record, pl.rec_a,
+                      pl.rec_b, pl.rec_c, pl.rec_f, pl.rec_w_i, pl.rec_w_k, pl.rec_w_c,
+                      pl.rec_w_f, sim.counts, sim.stats)
+
+    def kick(self, sim, h):
+        st = sim.state
+        KE.kick(st.v, st.L, st.w, st.F, st.T, st.mass, st.q, st.ib, st.semi, st.M, st.nown, h)
+
+    def kick_drift(self, sim, h, dt, half2):
+        st = sim.state
+        return KE.kick_drift(st.x, st.v, st.L, st.w, st.F, st.T, st.mass, st.q, st.ib, st.semi,
+                             st.M, st.nown, h, dt, sim.pairs.x_ref, half2)
+
+    def advance_block(self, sim, left):
+        st, pl, wl = sim.state, sim.pairs, sim.walls
+        return KE.advance_block(
+            left, st.x, st.v, st.w, st.L, st.q, st.ib, st.M, st.semi, st.radius, st.mass,
+            st.inertia, sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
+            st.whist, wl.p, wl.n, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec_a, pl.rec_b,
+            pl.rec_c, pl.rec_f, pl.rec_w_i, pl.rec_w_k, pl.rec_w_c, pl.rec_w_f, sim.counts,
+            sim.stats, True)
+
+    def forward_orientations(self, sim, exchange, idx):
+        """The ghosts' orientations from their owners, and their derived rotation columns."""
+        st = sim.state
+        n = st.nown
+        st.q[n:] = exchange(np.ascontiguousarray(st.q[idx]))
+        KE.derive(n, len(st.gid), st.q, st.L, st.ib, st.semi, st.w, st.M, False)
+
+    def angular_acceleration(self, st):
+        """dw/dt of the owned particles in the global frame: R I⁻¹ Rᵀ (T - w x L)."""
+        from stressgrid import quaternion_to_matrix
+
+        n = st.nown
+        rot = quaternion_to_matrix(st.q[:n]) if n else np.zeros((0, 3, 3))
+        rhs = st.T[:n] - np.cross(st.w[:n], st.L[:n])
+        body = np.einsum("nji,nj->ni", rot, rhs) / st.ib[:n]
+        return np.einsum("nij,nj->ni", rot, body)
+
+    def rotational_energy(self, st):
+        n = st.nown
+        return 0.5 * float(np.sum(st.L[:n] * st.w[:n]))
+
+
+def model_for(ellipsoid: bool):
+    return EllipsoidModel() if ellipsoid else SphereModel()

@@ -1,0 +1,259 @@
+"""The particles of one rank: owned particles first (rows ``0 .. nown-1``), then the ghosts
+(copies of other ranks' particles near this rank's block), and each owned particle's contact
+history (tangential springs kept in slots between pair-list rebuilds).
+
+One named row layout per purpose (:data:`OWNED`, :data:`GHOST`, :data:`CHECKPOINT`) packs
+particles into float64 rows for migration, ghost exchange and checkpoints, so the column numbers
+are written once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stressgrid import quaternion_to_matrix
+
+from .kernels import ellipsoids as KE
+
+__all__ = ["Layout", "OWNED", "GHOST", "CHECKPOINT", "ParticleState"]
+
+
+class Layout:
+    """Named column ranges of one float64 row per particle; the ellipsoid fields follow the
+    common ones."""
+
+    def __init__(self, common, ellipsoid=()):
+        self.common = tuple(common)
+        self.extra = tuple(ellipsoid)
+        self.slices = {}
+        start = 0
+        for name, width in self.common + self.extra:
+            self.slices[name] = slice(start, start + width)
+            start += width
+
+    def __getitem__(self, name) -> slice:
+        return self.slices[name]
+
+    def names(self, ellipsoid):
+        return [n for n, _ in self.common + (self.extra if ellipsoid else ())]
+
+    def pack(self, ellipsoid, **arrays) -> np.ndarray:
+        """Rows from per-particle arrays (ids are stored as floats: exact below 2^53)."""
+        cols = []
+        for name in self.names(ellipsoid):
+            a = np.asarray(arrays[name])
+            n = len(a)
+            cols.append(a.astype(float)[:, None] if a.ndim == 1 else a.reshape(n, -1))
+        return np.concatenate(cols, axis=1)
+
+
+_BASE = (("gid", 1), ("radius", 1), ("mass", 1), ("inertia", 1), ("x", 3), ("v", 3), ("w", 3))
+#: an owned particle as it migrates to another rank
+OWNED = Layout(_BASE + (("whist", 18),), (("semi", 3), ("q", 4), ("L", 3)))
+#: a ghost as its owner sends it
+GHOST = Layout(_BASE, (("semi", 3), ("q", 4)))
+#: an owned particle in a checkpoint (this step's force and torque too)
+CHECKPOINT = Layout(_BASE + (("whist", 18), ("F", 3), ("T", 3)),
+                    (("semi", 3), ("q", 4), ("L", 3)))
+
+
+class ParticleState:
+    """Arrays of this rank's particles (owned, then ghosts) and their contact history.
+
+    Per particle: ``gid`` (global id), ``radius`` (bounding radius for ellipsoids), ``mass``,
+    ``inertia`` (scalar; ellipsoids: the mean of the principal moments), ``x``, ``v``, ``w``,
+    ``F``, ``T`` (this step's force and torque); owned only: ``whist`` (the six wall springs),
+    ``hist_n``/``hist_gid``/``hist_s`` (contact springs by partner id, ``nslot`` slots each).
+    Ellipsoids add ``semi`` (semi-axes), ``q`` (orientation), ``L`` (angular momentum), ``ib``
+    (principal moments) and ``M`` (the rotation's derived columns the kernels use).
+    """
+
+    def __init__(self, ellipsoid: bool, density: float, nslot: int = 16):
+        self.ellipsoid = bool(ellipsoid)
+        self.density = float(density)
+        self.nslot = nslot
+        self.nown = 0
+
+    @property
+    def nlocal(self) -> int:
+        return len(self.gid)
+
+    def sphere_mass(self, r):
+        return self.density * 4.0 / 3.0 * np.pi * r ** 3
+
+    def set_owned(self, gid, radius, x, v, w, whist=None, mass=None, inertia=None, semi=None,
+                  q=None, L=None):
+        """Make these the owned particles (no ghosts yet); history slots emptied. Ellipsoids
+        also take their semi-axes, orientations and (if known) angular momenta; without ``L``
+        it is computed from ``w``."""
+        n = len(gid)
+        self.nown = n
+        self.gid = np.ascontiguousarray(gid, np.int64)
+        self.radius = np.ascontiguousarray(radius, float)
+        if self.ellipsoid:
+            self.semi = np.ascontiguousarray(semi, float)
+            self.q = np.ascontiguousarray(q, float)
+            vol = self.semi.prod(axis=1)
+            self.mass = self.density * 4.0 / 3.0 * np.pi * vol if mass is None else \
+                np.ascontiguousarray(mass)
+            s2 = self.semi ** 2
+            self.ib = self.mass[:, None] / 5.0 * np.stack(
+                [s2[:, 1] + s2[:, 2], s2[:, 0] + s2[:, 2], s2[:, 0] + s2[:, 1]], axis=1)
+            self.inertia = self.ib.mean(axis=1)
+            self.M = np.zeros((n, 6))
+            if L is None:
+                rot = quaternion_to_matrix(self.q) if n else np.zeros((0, 3, 3))
+                body_w = np.einsum("nji,nj->ni", rot, np.asarray(w, float))
+                L = np.einsum("nij,nj->ni", rot, self.ib * body_w)
+            self.L = np.ascontiguousarray(L, float)
+        else:
+            self.mass = self.sphere_mass(self.radius) if mass is None else \
+                np.ascontiguousarray(mass)
+            self.inertia = (0.4 * self.mass * self.radius ** 2 if inertia is None
+                            else np.ascontiguousarray(inertia))
+        self.x = np.ascontiguousarray(x, float)
+        self.v = np.ascontiguousarray(v, float)
+        self.w = np.ascontiguousarray(w, float)
+        self.F = np.zeros((n, 3))
+        self.T = np.zeros((n, 3))
+        self.whist = np.zeros((n, 6, 3)) if whist is None else np.ascontiguousarray(whist)
+        self.hist_n = np.zeros(n, np.int64)
+        self.hist_gid = np.zeros((n, self.nslot), np.int64)
+        self.hist_s = np.zeros((n, self.nslot, 3))
+        if self.ellipsoid and n:
+            KE.derive(0, n, self.q, self.L, self.ib, self.semi, self.w, self.M, True)
+
+    def set_owned_rows(self, rows):
+        """The owned particles from :data:`OWNED` rows (a migration's arrivals)."""
+        o = OWNED
+        ell = {"semi": rows[:, o["semi"]], "q": rows[:, o["q"]],
+               "L": rows[:, o["L"]]} if self.ellipsoid else {}
+        self.set_owned(rows[:, 0].astype(np.int64), rows[:, 1], rows[:, o["x"]],
+                       rows[:, o["v"]], rows[:, o["w"]], rows[:, o["whist"]].reshape(-1, 6, 3),
+                       rows[:, 2], rows[:, 3], **ell)
+
+    # ------------------------------------------------------------------ history slots
+    def load_slots(self, rows):
+        """History rows (owner gid, partner gid, s0, s1, s2) into the owned particles' slots."""
+        rows = np.asarray(rows, float)
+        where = {int(g): i for i, g in enumerate(self.gid[:self.nown])}
+        own = np.array([where.get(int(g), -1) for g in rows[:, 0]], np.int64) if len(rows) \
+            else np.zeros(0, np.int64)
+        keep = own >= 0
+        own, rows = own[keep], rows[keep]
+        need = int(np.bincount(own, minlength=self.nown).max()) if len(own) else 0
+        if need > self.nslot:
+            self.grow_slots(need)
+        for i, r in zip(own, rows):
+            h = self.hist_n[i]
+            self.hist_gid[i, h] = int(r[1])
+            self.hist_s[i, h] = r[2:5]
+            self.hist_n[i] = h + 1
+
+    def set_slots(self, slots, counts):
+        """Slots from a migration: ``slots`` rows (partner gid, spring) in particle order,
+        ``counts`` per owned particle."""
+        sc = counts
+        if len(sc) and sc.max() > self.nslot:
+            self.grow_slots(int(sc.max()))
+        own = np.repeat(np.arange(len(sc)), sc)
+        pos = np.arange(len(own)) - np.repeat(np.cumsum(sc) - sc, sc)
+        self.hist_gid[own, pos] = slots[:, 0].astype(np.int64)
+        self.hist_s[own, pos] = slots[:, 1:4]
+        self.hist_n[:] = sc
+
+    def grow_slots(self, need=None):
+        nslot = max(2 * self.nslot, need or 0)
+        n = len(self.hist_n)
+        g = np.zeros((n, nslot), np.int64)
+        s = np.zeros((n, nslot, 3))
+        g[:, :self.nslot] = self.hist_gid
+        s[:, :self.nslot] = self.hist_s
+        self.hist_gid, self.hist_s, self.nslot = g, s, nslot
+
+    def slot_rows(self):
+        """The owned particles' history rows (partner gid, spring), in particle order."""
+        n = self.nown
+        k = np.arange(self.nslot)[None, :] < self.hist_n[:n, None]
+        return np.concatenate([self.hist_gid[:n][k][:, None].astype(float),
+                               self.hist_s[:n][k]], axis=1)
+
+    # ------------------------------------------------------------------ rows
+    def owned_rows(self, layout=OWNED):
+        """One float64 row per owned particle, in ``layout``'s columns."""
+        n = self.nown
+        arrays = {name: getattr(self, name)[:n] for name in layout.names(self.ellipsoid)}
+        return layout.pack(self.ellipsoid, **arrays)
+
+    def ghost_rows(self, idx):
+        """Rows of the particles ``idx`` as ghosts for another rank (:data:`GHOST`)."""
+        arrays = {name: getattr(self, name)[idx] for name in GHOST.names(self.ellipsoid)}
+        return GHOST.pack(self.ellipsoid, **arrays)
+
+    def trim_to_owned(self):
+        n = self.nown
+        names = ("gid", "radius", "mass", "inertia", "x", "v", "w")
+        if self.ellipsoid:
+            names += ("semi", "q", "M")
+        for name in names:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n]))
+
+    def append_ghosts(self, g):
+        """The ghosts (:data:`GHOST` rows) after the owned particles."""
+        self.trim_to_owned()
+        c = GHOST
+        self.gid = np.concatenate([self.gid, g[:, 0].astype(np.int64)])
+        self.radius = np.concatenate([self.radius, g[:, 1]])
+        self.mass = np.concatenate([self.mass, g[:, 2]])
+        self.inertia = np.concatenate([self.inertia, g[:, 3]])
+        self.x = np.ascontiguousarray(np.concatenate([self.x, g[:, c["x"]]]))
+        self.v = np.ascontiguousarray(np.concatenate([self.v, g[:, c["v"]]]))
+        self.w = np.ascontiguousarray(np.concatenate([self.w, g[:, c["w"]]]))
+        if self.ellipsoid:
+            self.semi = np.ascontiguousarray(np.concatenate([self.semi, g[:, c["semi"]]]))
+            self.q = np.ascontiguousarray(np.concatenate([self.q, g[:, c["q"]]]))
+            self.M = np.zeros((len(self.gid), 6))
+            KE.derive(0, len(self.gid), self.q, self.L, self.ib, self.semi, self.w, self.M,
+                      False)
+
+    def keep_owned(self, keep, extra=()):
+        """Keep the owned particles where ``keep`` (and drop every ghost); ``extra`` names more
+        per-particle arrays of the caller's to cut alike."""
+        n = self.nown
+        for name in ("gid", "radius", "mass", "inertia", "x", "v", "w", "F", "T"):
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
+        more = ("semi", "q", "L", "ib", "M") if self.ellipsoid else ()
+        for name in ("whist", "hist_n", "hist_gid", "hist_s") + more:
+            setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
+        self.nown = int(keep.sum())
+
+    def resize_forces(self):
+        """Force and torque arrays for every local particle (ghosts accumulate too, then are
+        ignored), keeping the owned particles' values."""
+        nloc = self.nlocal
+        if len(self.F) != nloc:
+            F, T = np.zeros((nloc, 3)), np.zeros((nloc, 3))
+            n = min(self.nown, len(self.F))
+            F[:n], T[:n] = self.F[:n], self.T[:n]
+            self.F, self.T = F, T
+
+
+WALL_AXES = {"x-": (0, 1.0), "x+": (0, -1.0), "y-": (1, 1.0), "y+": (1, -1.0), "z-": (2, 1.0),
+             "z+": (2, -1.0)}
+
+
+class Walls:
+    """The container's six planes (``p`` a point, ``n`` the inward normal, ``on`` which are
+    walls), its box ``lo``/``hi`` and the walls' names, in :data:`WALL_AXES` order."""
+
+    def __init__(self, lo, hi, names, present):
+        self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
+        self.p = np.zeros((6, 3))
+        self.n = np.zeros((6, 3))
+        self.on = np.zeros(6, np.bool_)
+        self.names = list(names)
+        for k, name in enumerate(self.names):
+            axis, sign = WALL_AXES[name]
+            self.p[k] = self.lo if sign > 0 else self.hi
+            self.n[k, axis] = sign
+            self.on[k] = name in present
