@@ -1,5 +1,6 @@
 # Quick start:  make demo   (set up .venv, run the main job on bundled data)
 #               make test   (set up .venv, run the whole test suite)
+#               make docs   (set up .venv, build the documentation site into out/site/)
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
@@ -10,7 +11,7 @@ BED_IN := $(BED)/particles.csv --contacts $(BED)/contacts.csv --walls $(BED)/wal
 export VTK_DEFAULT_OPENGL_WINDOW := vtkEGLRenderWindow
 export MPLBACKEND := Agg
 
-.PHONY: demo demo-refdem test test-fast bench clean
+.PHONY: demo demo-refdem test test-fast docs bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,6 +38,11 @@ demo-refdem: $(VENV)/.installed
 
 test: $(VENV)/.installed
 	$(PY) -m pytest
+
+docs: $(VENV)/.installed   # the documentation site into out/site/ (every warning an error)
+	mkdir -p out
+	$(VENV)/bin/mkdocs build --strict 2> out/mkdocs.log || (grep -v '^INFO' out/mkdocs.log; exit 1)
+	@echo "docs in out/site/index.html"
 
 test-fast: $(VENV)/.installed   # a contributor's quick subset: no slow or MPI tests
 	$(PY) -m pytest -m "not slow and not mpi"

@@ -1,5 +1,6 @@
 """refdem: a reference DEM engine: Hertz–Mindlin spheres with history, Coulomb friction,
-normal and tangential damping, rigid plane walls and gravitational deposition (SPEC §5), whose
+normal and tangential damping, rigid plane walls and gravitational deposition
+(docs/refdem.md#the-contact-law), whose
 frames, contacts and in-run stress fields are written through stressgrid.
 
 The names below are loaded on first use, so ``refdem check`` / ``refdem timestep`` and a bad case

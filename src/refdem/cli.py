@@ -169,7 +169,7 @@ def build_parser():
     p = sub.add_parser("check", help="validate a case, show dt, size and expected run length")
     p.add_argument("case")
     p.set_defaults(func=cmd_check)
-    p = sub.add_parser("timestep", help="Rayleigh time step of a material and radius (SPEC §5)")
+    p = sub.add_parser("timestep", help="Rayleigh time step of a material and radius (docs/refdem.md)")
     p.add_argument("--radius", type=POSITIVE, required=True, help="smallest radius [m]")
     p.add_argument("--youngs-modulus", type=POSITIVE, default=4.5e10)
     p.add_argument("--poisson-ratio", type=POISSON, default=0.25)

@@ -1,4 +1,5 @@
-"""Materials and effective pair properties of the reference contact law (SPEC §5)."""
+"""Materials and effective pair properties of the reference contact law
+(docs/refdem.md#the-contact-law)."""
 
 from __future__ import annotations
 

@@ -17,7 +17,8 @@ One step (velocity Verlet; compiled as ``advance_block`` on one rank):
 2. several ranks: one reduction (a rebuild needed anywhere, the previous step's status);
 3. a rebuild when needed (springs to slots, particles migrated, ghosts exchanged, a new list),
    else the ghosts' new positions and velocities from their owners;
-4. contact forces with history (Hertz–Mindlin, SPEC §5), walls and gravity (``force_step``);
+4. contact forces with history (Hertz–Mindlin, docs/refdem.md#the-contact-law), walls and gravity
+(``force_step``);
    the last step of ``advance(n)`` records every contact;
 5. half kick.
 

@@ -341,7 +341,8 @@ WEBER, DRESCHER, BAGI, DESAXCE, NICOT, NICOT2, DESAXCE2 = range(7)
 
 @_jit
 def combine(buf, code, volume):
-    """``sigma`` per cell, ``(ncell, 3, 3)``, of one formula from the per-cell sums (SPEC §3):
+    """``sigma`` per cell, ``(ncell, 3, 3)``, of one formula from the per-cell sums
+    (docs/formulas.md):
 
     weber ``S_in``; drescher ``D_ex``; bagi ``S_in + S_ex``; desaxce ``D_ex^T + MGA - T^T``;
     nicot ``S_in - T``; nicot2 ``S_in + S_ex - T``; desaxce2 ``S_in + S_ex - MA - T^T``;

@@ -94,7 +94,7 @@ def _not_empty(ps, reg):
 
 def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
            comm=None):
-    """Average stress tensor of one formula over one region (SPEC §3).
+    """Average stress tensor of one formula over one region (docs/formulas.md).
 
     Parameters
     ----------
@@ -136,7 +136,7 @@ def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kine
 
 def kinetic_stress(snap, region=None, volume=None, comm=None):
     """The kinetic (streaming) stress ``-(1/V) sum m v' (x) v'`` of the particles in a region,
-    ``v'`` the velocity about the region's mass-weighted mean (SPEC §3), (3, 3) in Pa; the
+    ``v'`` the velocity about the region's mass-weighted mean (docs/formulas.md), (3, 3) in Pa; the
     formulas' stress does not include it."""
     base = _check_snapshot(snap)
     reg = _region(base, region)
@@ -213,7 +213,8 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
 def particle_stress(snap) -> np.ndarray:
     """Bagi's stress of each particle, ``(n, 3, 3)``: ``(1/V_p) sum_c f ⊗ (x^c - x_p)`` over the
     particle's contacts (walls included), ``V_p`` its own volume. The volume-weighted sum over
-    the particles of a region is ``V`` times the region's Bagi stress (SPEC §2)."""
+    the particles of a region is ``V`` times the region's Bagi stress
+    (docs/formulas.md, Ownership)."""
     n = snap.n_particles
     buf = np.zeros((n, K.WIDTH))
     cells = np.arange(n, dtype=np.int64)
@@ -357,8 +358,12 @@ def series(frames, formula, shape, bounds="follow", every=1, origin=(0.0, 0.0, 0
         Frames spread over its ranks (rank r takes every P-th frame from the r-th); the table
         is gathered on rank 0, and the other ranks return None.
 
-    Returns a tidy DataFrame: one row per (frame, cell), in frame order. It is bitwise the same
-    whatever ``jobs``, the number of ranks and the number of threads.
+    Returns
+    -------
+    pandas.DataFrame
+        A tidy table: one row per (frame, cell), in frame order, stresses in Pa (tension
+        positive). It is bitwise the same whatever ``jobs``, the number of ranks and the number
+        of threads.
     """
     name = one_formula(formula)
     if isinstance(every, bool) or not isinstance(every, (int, np.integer)) or every < 1:

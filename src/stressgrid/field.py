@@ -21,7 +21,8 @@ class StressField:
     grid : Grid
     formula : str
     sigma : (nx, ny, nz, 3, 3) array
-        Stress per cell, force index first, tension positive (SPEC §1). Empty cells hold zeros.
+        Stress per cell, force index first, tension positive (docs/formulas.md#conventions). Empty
+        cells hold zeros.
     volume : float
         Volume of one cell.
     count : (nx, ny, nz) int array

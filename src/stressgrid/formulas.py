@@ -1,4 +1,4 @@
-"""The seven average-stress formulas of SPEC §3 as combinations of per-cell sums.
+"""The seven average-stress formulas of docs/formulas.md as combinations of per-cell sums.
 
 With per-cell sums (all over the particles p of the cell and their contact sides):
 
@@ -29,7 +29,8 @@ __all__ = ["FORMULAS", "ADDITIVE", "NEEDS", "ORIGIN_DEPENDENT", "code", "resolve
 
 FORMULAS = ("weber", "drescher", "bagi", "desaxce", "nicot", "nicot2", "desaxce2")
 
-#: formulas whose volume-weighted sum over cells equals the stress of the union (SPEC §2)
+#: formulas whose volume-weighted sum over cells equals the stress of the union
+# (docs/formulas.md, Ownership)
 ADDITIVE = ("drescher", "bagi", "desaxce", "nicot2", "desaxce2")
 
 #: formulas whose value depends on the origin o

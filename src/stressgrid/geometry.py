@@ -1,4 +1,4 @@
-"""Regions and grids, and which particle belongs to which (SPEC §2)."""
+"""Regions and grids, and which particle belongs to which (docs/formulas.md, Ownership)."""
 
 from __future__ import annotations
 
@@ -94,7 +94,8 @@ def wrap_into(x: np.ndarray, lo: np.ndarray, period: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Box:
-    """An axis-aligned box region ``lo <= x <= hi`` (closed on every face, SPEC §2).
+    """An axis-aligned box region ``lo <= x <= hi`` (closed on every face,
+    docs/formulas.md, Ownership).
 
     Examples
     --------

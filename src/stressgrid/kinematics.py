@@ -1,5 +1,5 @@
 """Accelerations and angular accelerations of the particles, from the data or from the forces
-(SPEC §3)."""
+(docs/formulas.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Scalar and derived measures of stress tensors (SPEC §4). All accept stacks ``(..., 3, 3)``."""
+"""Scalar and derived measures of stress tensors (docs/formulas.md, RAI). All accept stacks
+``(..., 3, 3)``."""
 
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ def _ratio(num, den):
 
 
 def rai(sigma):
-    """Relative asymmetry index, a fraction (SPEC §4).
+    """Relative asymmetry index, a fraction (docs/formulas.md, RAI).
 
     ``RAI = ||skew(s)||_2 / ||offdiag(sym(s))||_2`` with the matrix 2-norm; ``inf`` when the
     denominator is zero and the numerator is not, ``0`` when both are.
@@ -62,7 +63,7 @@ def rai(sigma):
 
 
 def asymmetry(sigma):
-    """Axis-independent asymmetry ``||skew(s)||_2 / ||s||_2`` (SPEC §4), a fraction."""
+    """Axis-independent asymmetry ``||skew(s)||_2 / ||s||_2`` (docs/formulas.md, RAI), a fraction."""
     s = _stack(sigma)
     return _ratio(_norm2(skew(s)), _norm2(s))
 
@@ -74,13 +75,13 @@ def principal(sigma):
 
 
 def mean_stress(sigma):
-    """Mean stress ``p = -tr(sigma)/3`` (compression positive, SPEC §4)."""
+    """Mean stress ``p = -tr(sigma)/3`` (compression positive, docs/formulas.md, RAI)."""
     s = _stack(sigma)
     return -np.trace(s, axis1=-2, axis2=-1) / 3.0
 
 
 def deviatoric_stress(sigma):
-    """Deviatoric stress ``q = sqrt(3/2 s:s)``, ``s = sym(sigma) + p 1`` (SPEC §4)."""
+    """Deviatoric stress ``q = sqrt(3/2 s:s)``, ``s = sym(sigma) + p 1`` (docs/formulas.md, RAI)."""
     s = symmetric(sigma)
     p = mean_stress(s)
     dev = s + p[..., None, None] * np.eye(3)

@@ -1,6 +1,7 @@
 """The data model: one frame of particles, particle–particle contacts and wall contacts.
 
-All columns follow SPEC §6 (SI units). Arrays are float64 (ids int64), stored struct-of-arrays and
+All columns follow docs/formats.md#canonical-columns (SI units). Arrays are float64 (ids int64),
+stored struct-of-arrays and
 made read-only once the snapshot is built.
 """
 
@@ -129,7 +130,8 @@ def _freeze(*arrays):
 
 
 class Snapshot:
-    """One frame: particles, particle–particle contacts, wall contacts and metadata (SPEC §6).
+    """One frame: particles, particle–particle contacts, wall contacts and metadata
+    (docs/formats.md#canonical-columns).
 
     Parameters
     ----------
@@ -454,7 +456,7 @@ class Snapshot:
 
     @property
     def chi(self) -> np.ndarray:
-        """Second moment of mass about the centroid, global frame, (n, 3, 3) (SPEC §3)."""
+        """Second moment of mass about the centroid, global frame, (n, 3, 3) (docs/formulas.md)."""
         if "chi" not in self._cache:
             diag = self.mass[:, None] * self.semi ** 2 / 5.0
             if self.rot is None:

@@ -1,6 +1,7 @@
 """Mergeable per-cell partial sums: the one pass that every stress result is built from.
 
-Every formula of SPEC §3 is a linear combination of sums over the particles of a cell and their
+Every formula of docs/formulas.md is a linear combination of sums over the particles of a cell and
+their
 contact sides (see :mod:`stressgrid.formulas`). Those sums add: compute them over chunks of a
 file, over the particles each MPI rank owns, or over frames, add the :class:`PartialSums`, and the
 result is the same as one pass over everything. The buffer is one contiguous float64 array, so an
@@ -375,7 +376,7 @@ class PartialSums:
         return K.combine(self.buffer, code(name), np.ascontiguousarray(vol))
 
     def kinetic(self, volume=None) -> np.ndarray:
-        """Kinetic (streaming) stress per cell ``-(1/V) sum m v' ⊗ v'`` (SPEC §3)."""
+        """Kinetic (streaming) stress per cell ``-(1/V) sum m v' ⊗ v'`` (docs/formulas.md)."""
         if "kin" not in self.terms:
             raise InputError("the kinetic term needs partial sums made with kinetic=True")
         vol = self.cell_volume if volume is None else np.broadcast_to(

@@ -15,7 +15,8 @@ for dt/2, dt/2, dt, dt/2, dt/2. It keeps |L| and the quaternion's norm (renormal
 and it is time-reversible.
 
 Rolling damping (optional, ``[material] rolling_damping``): a smooth convex body rocking on
-another rolls without slip, and SPEC §5's law then dissipates almost nothing. A lone ellipsoid
+another rolls without slip, and the contact law (docs/refdem.md#the-contact-law) then dissipates
+almost nothing. A lone ellipsoid
 rocks on a floor for seconds, and a bed never reaches rest. With a rolling damping ratio ``xi_r``,
 each contact adds the couple ``-eta (w_i - w_j)`` on i (and its opposite on j), with
 ``eta = xi_r 2 sqrt(k_n R*² I*)``. Here ``k_n = 2 E* sqrt(R* d)``, and ``I*`` is the pair's

@@ -31,7 +31,8 @@ OK, OVERFLOW, LEFT_DOMAIN, NOT_FINITE, REBUILD, SLOTS_FULL = range(6)
 (P_DT, P_ESTAR, P_GSTAR, P_ESTAR_W, P_GSTAR_W, P_MU, P_MU_W, P_XI, P_XIT, P_LIMIT, P_SKIN, P_RT,
  P_RT_W, P_RSTAR, P_XIR) = range(15)
 # P_RSTAR > 0: a fixed Hertz radius for every ellipsoid contact (a test option);
-# P_XIR: the rolling damping ratio of ellipsoid contacts (0: none, SPEC §5 as written)
+# P_XIR: the rolling damping ratio of ellipsoid contacts (0: none, docs/refdem.md#the-contact-law
+# as written)
 NPARAM = 15
 # energy accumulators
 E_DAMP, E_FRIC, E_ELASTIC = range(3)

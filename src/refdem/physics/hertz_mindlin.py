@@ -1,5 +1,5 @@
 """Hertz normal + Mindlin tangential contact law with history, Coulomb friction and normal and
-tangential damping (SPEC §5), for one contact.
+tangential damping (docs/refdem.md#the-contact-law), for one contact.
 
 Notation: ``n`` is the unit normal from body i to body j, ``d > 0`` the overlap, ``vrel`` the
 velocity of j's contact point relative to i's, ``spring`` the accumulated tangential displacement

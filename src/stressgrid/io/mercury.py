@@ -597,7 +597,7 @@ class MercuryReader(Reader):
         rad = arr[:, 6]
         ci, cj = i[kept], j[kept]
         cp = c[kept]
-        n_ij = -nrm[kept]                      # SPEC: unit normal from i to j
+        n_ij = -nrm[kept]                      # docs/formulas.md: unit normal from i to j
         if marker == 0:
             cp = x[ci] + (rad[ci] - 0.5 * overlap[kept])[:, None] * n_ij
         contacts = {"i": ci, "j": cj, "cx": cp[:, 0], "cy": cp[:, 1], "cz": cp[:, 2],

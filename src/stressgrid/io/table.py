@@ -1,4 +1,5 @@
-"""Generic tables: CSV/TSV, Parquet or HDF5 tables with the canonical columns of SPEC §6, or with
+"""Generic tables: CSV/TSV, Parquet or HDF5 tables with the canonical columns of
+docs/formats.md#canonical-columns, or with
 the user's own column names mapped by a small TOML file.
 
 A mapping file names, per table, the source column of each canonical column, optionally with a

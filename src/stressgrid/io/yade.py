@@ -42,7 +42,8 @@ Conventions, checked on the fixture (tests/data/yade/README.md):
   ``-(Fn + Fs)`` (``Law2_ScGeom_FrictPhys_CundallStrack``; ``Shop::getStress`` sums
   ``(Fn + Fs) (x1 - x2)^T``). The fixture's per-body sums equal YADE's ``O.forces.f(id)`` with
   this sign (to the 6 digits of ``%g``) and are off by two weights with the other.
-  So a contact row is ``i = id1``, ``j = id2``, ``f = -(Fn + Fs)`` (SPEC §6: the force on i),
+  So a contact row is ``i = id1``, ``j = id2``, ``f = -(Fn + Fs)``
+  (docs/formats.md#canonical-columns: the force on i),
   ``n = normal`` (from i to j), ``overlap = penetrationDepth``, ``c = contactPoint``.
 - Walls are bodies. ``walls=`` names them: a file of ``id [name]`` lines (``#`` comments), a list
   of ids, a dict ``{id: name}``, or ``True`` (every body id that is not in the particle file).
@@ -56,10 +57,10 @@ Conventions, checked on the fixture (tests/data/yade/README.md):
   unwrapped; the reader wraps them into the cell and moves each contact point with its particle
   i (id1), so it stays next to i. ``i.cellDist`` (``cdx cdy cdz``) is the image shift of id2: the
   branch is ``x2 + L * cellDist - x1``, which the reader checks against the minimum image the
-  snapshot uses (SPEC §2); a nonzero cellDist without ``cell=`` is an error.
+  snapshot uses (docs/formulas.md, Ownership); a nonzero cellDist without ``cell=`` is an error.
 - ``utils.getStress(V)`` is ``(1/V) sum (Fn + Fs) (x1 - x2)^T`` over every real interaction,
   walls included (their branch then runs to the wall body's centre): force index first, tension
-  positive, the same as SPEC's Weber on sphere–sphere interactions.
+  positive, the same as the Weber formula of docs/formulas.md on sphere–sphere interactions.
 """
 
 from __future__ import annotations
