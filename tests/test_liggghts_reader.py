@@ -1,6 +1,6 @@
 """The LIGGGHTS reader on real LIGGGHTS 3.8.0 output (data/liggghts_bed: a settled bed of 300
 spheres in a box of mesh walls), against LIGGGHTS's own pair stress, the per-particle force
-balance, the column facts of FORMATS.md §3.1, and a corpus of malformed files."""
+balance, the column facts of compute_pair_gran_local.cpp (docs/formats.md), and a corpus of malformed files."""
 
 import json
 import shutil
@@ -136,7 +136,7 @@ def test_bagi_is_nearly_symmetric_at_rest(snap):
 
 
 def test_column_facts_on_the_real_file(snap):
-    """What FORMATS.md §3.1 says, checked column by column on the file."""
+    """What LIGGGHTS writes (compute_pair_gran_local.cpp), checked column by column on the file."""
     atoms, pairs, walls = _raw(ATOMS), _raw(PAIRS), _raw(WALLS)
     A = dict(zip(atoms.names, atoms.data.T))
     P = dict(zip(column_names(PAIR_KW), pairs.data.T))

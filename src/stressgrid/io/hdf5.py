@@ -244,7 +244,4 @@ class H5Reader(Reader):
         except (OSError, KeyError, RuntimeError) as exc:     # damaged inside: h5py's own errors
             raise ReadError(self.path, f"frame {name}: damaged HDF5 data "
                                        f"({str(exc).splitlines()[0]})") from None
-        try:
-            return Snapshot(particles, cts, wcs, gravity=gravity, **meta)
-        except InputError as exc:
-            raise InputError(f"{self.path} frame {name}: {exc}") from None
+        return self._snapshot(particles, cts, wcs, f" frame {name}", gravity=gravity, **meta)

@@ -1,7 +1,7 @@
 """LAMMPS: ``dump custom`` atoms + ``dump local`` of ``compute pair/local`` (granular extras)
 with ``compute property/local patom1 patom2``, and ``fix wall/gran ... contacts`` per-atom arrays.
 
-Conventions (FORMATS.md §3.2, checked on data/lammps_bed): ``fx fy fz`` of pair/local is the
+Conventions (LAMMPS docs of compute pair/local; checked on data/lammps_bed): ``fx fy fz`` of pair/local is the
 normal force on atom I (``patom1``) from J, ``p1 p2 p3`` the tangential force on I, ``dx dy dz``
 (and ``p10..p12``) are ``x_I - x_J``; the total force on I is their sum. Contact points are not
 dumped: for spheres they are rebuilt as ``x_I + (r_I - overlap/2) n`` with ``n`` from I to J
@@ -18,98 +18,20 @@ reads the pieces of each frame as one frame (checked on tests/data/lammps_peer, 
 
 from __future__ import annotations
 
-import dataclasses
-import re
-import weakref
-from pathlib import Path
-
 import numpy as np
 
-from ..geometry import min_image
 from ..errors import InputError, ReadError, display_name
-from ..snapshot import check_range
-from ..units import UNIT_STYLES, dimensions
-from . import _text
-from ._common import int_column, unique_ids
+from ..geometry import min_image
+from ..units import UNIT_STYLES
+from ._common import (COMPUTE_COLUMN, FIX_COLUMN, int_column, match_rows, sphere_contact_points,
+                      unique_ids)
+from ._common import unit_dims as _dims
+from ._dumps import atoms_table, contact_stream, open_dumps, sniff_dump
 from ._script import commands, gravity as script_gravity
 from ._registry import register_reader
 from .base import Reader
 
 __all__ = ["LammpsReader", "UNIT_STYLES", "atoms_table", "parse_computes"]
-
-def _dims(style):
-    if isinstance(style, dict):
-        return style
-    if style not in UNIT_STYLES:
-        raise InputError(f"units: got {style!r}, expected one of {', '.join(UNIT_STYLES)} "
-                         f"(LAMMPS unit styles)")
-    return dimensions(style)
-
-
-def sniff_dump(head: bytes, path) -> bool:
-    return head.lstrip().startswith(b"ITEM:")
-
-
-def atoms_table(frame, path, units="si"):
-    """Canonical particle columns from a ``dump custom`` frame (LAMMPS or LIGGGHTS)."""
-    u = _dims(units)
-    names = frame.names
-    col = {n: frame.data[:, k] for k, n in enumerate(names)}
-    if "id" not in col:
-        raise ReadError(path, "the atoms dump has no 'id' column", line=None,
-                        expected="dump custom ... id ...")
-    out = {"id": col["id"]}
-    span = frame.hi - frame.lo
-    for a, c in enumerate("xyz"):
-        for name, kind in ((c, "x"), (c + "u", "x"), (c + "s", "s"), (c + "su", "s")):
-            if name in col:
-                out[c] = (col[name] if kind == "x" else frame.lo[a] + col[name] * span[a]) \
-                    * u["length"]
-                break
-        else:
-            raise ReadError(path, f"the atoms dump has no position column for {c}",
-                            expected=f"{c}, {c}u, {c}s or {c}su")
-    for c in "xyz":
-        if "v" + c in col:
-            out["v" + c] = col["v" + c] * u["velocity"]
-    if "radius" in col:
-        radius = col["radius"] * u["length"]
-    elif "diameter" in col:
-        radius = 0.5 * col["diameter"] * u["length"]
-    else:
-        raise ReadError(path, "the atoms dump has no 'radius' or 'diameter' column",
-                        expected="dump custom ... radius ...")
-    out["radius"] = radius
-    if "mass" in col:
-        out["mass"] = col["mass"] * u["mass"]
-    elif "density" in col:
-        out["density"] = col["density"] * u["density"]
-    else:
-        raise ReadError(path, "the atoms dump has no 'mass' or 'density' column",
-                        expected="dump custom ... mass ...")
-    mass = out["mass"] if "mass" in out else out["density"] * 4 / 3 * np.pi * radius ** 3
-    inertia = 0.4 * mass * radius ** 2
-    if "omegax" in col:
-        for c in "xyz":
-            out["w" + c] = col["omega" + c] * u["angvel"]
-    elif "angmomx" in col:
-        for c in "xyz":
-            out["w" + c] = col["angmom" + c] * u["angmom"] / inertia
-    if "fx" in col:   # total force, gravity and walls included: a = f / m
-        for c in "xyz":
-            f = col["f" + c] * u["force"]
-            check_range(f, path, "f" + c)
-            out["a" + c] = f / mass
-    if "tqx" in col:  # total torque on a sphere: dw = tq / I
-        for c in "xyz":
-            out["dw" + c] = col["tq" + c] * u["torque"] / inertia
-    periodic = tuple(b == "pp" for b in frame.boundary)
-    meta = {"step": frame.step, "domain": (frame.lo * u["length"], frame.hi * u["length"]),
-            "periodic": periodic}
-    if frame.time is not None:
-        meta["time"] = frame.time * u["time"]
-    return out, meta
-
 
 _LOCAL_STYLES = ("pair/local", "property/local", "pair/gran/local", "wall/gran/local")
 
@@ -133,9 +55,8 @@ def parse_computes(script) -> dict:
 def expand_names(names, computes, path):
     """Map ``c_ID[k]`` header names to the compute's keyword names."""
     out = []
-    pat = re.compile(r"^c_([^\[]+)\[(\d+)\]$")
     for n in names:
-        m = pat.match(n)
+        m = COMPUTE_COLUMN.match(n)
         if not m:
             out.append(n)
             continue
@@ -169,158 +90,6 @@ def normalise_computes(computes, script):
             style, kws = "pair/local", list(spec)
         got[cid] = (style, kws)
     return got
-
-
-class _Dump:
-    """A text dump with its frame index; for a per-processor name (``atoms.%.dump``), the files
-    of every processor, whose pieces of frame k are read as one frame (``merged``)."""
-
-    def __init__(self, path):
-        from ._compressed import plain_path
-        from ._series import is_processor_pattern, processor_files
-
-        self.path = Path(path)
-        self.merged = is_processor_pattern(self.path)
-        self.parts = [plain_path(f) for f in processor_files(self.path)] if self.merged \
-            else [self.path]
-        self.indexes = [_text.index_frames(f) for f in self.parts]
-        self.index = self.indexes[0]
-        for f, ix in zip(self.parts[1:], self.indexes[1:]):
-            if len(ix[0]) != len(self.index[0]):
-                raise ReadError(f, f"has {len(ix[0])} frames but {self.parts[0].name} has "
-                                   f"{len(self.index[0])}", expected="the same frames in the "
-                                                                    "file of every processor")
-
-    def __len__(self):
-        return len(self.index[0])
-
-    def frame(self, k):
-        first = _text.read_dump_frame(self.parts[0], self.index, k)
-        if not self.merged:
-            return first
-        pieces = [first]
-        for f, ix in zip(self.parts[1:], self.indexes[1:]):
-            piece = _text.read_dump_frame(f, ix, k)
-            if (piece.step, piece.kind, piece.names) != (first.step, first.kind, first.names):
-                raise ReadError(f, f"frame {k} is timestep {piece.step} with columns "
-                                   f"{' '.join(piece.names)}, but processor 0's is timestep "
-                                   f"{first.step} with {' '.join(first.names)}",
-                                expected="the same timestep and columns in every processor's "
-                                         "file")
-            pieces.append(piece)
-        data = np.concatenate([q.data for q in pieces])
-        return dataclasses.replace(first, n=len(data), data=data)
-
-
-def open_dumps(reader, contact_label, wall_label):
-    """Index a reader's atoms, contact and wall dumps (``reader.atoms``, ``.pairs``,
-    ``.wall_dump``) and check that they hold the same number of frames."""
-    reader.atoms = _Dump(reader.path)
-    reader.pairs = _Dump(reader.contacts_path) if reader.contacts_path else None
-    reader.wall_dump = _Dump(reader.walls_path) if reader.walls_path else None
-    for other, what in ((reader.pairs, contact_label), (reader.wall_dump, wall_label)):
-        if other is not None and len(other) != len(reader.atoms):
-            raise ReadError(other.path, f"has {len(other)} frames but the atoms dump "
-                                        f"{reader.path.name} has {len(reader.atoms)}",
-                            expected=f"one {what} frame per atoms frame")
-
-
-def contact_stream(reader, k, snap, rows, contacts_of, split=True):
-    """Frame k as a FrameStream whose contacts are parsed from ``reader.pairs`` piece by piece:
-    ``contacts_of(piece, first_row)`` turns each piece (a DumpFrame) into a contact table,
-    which is validated against ``snap``'s particles. Split over MPI ranks, each rank reads only
-    the bytes of its own blocks of rows."""
-    from ..blocks import BLOCK_ROWS, Block, n_blocks, share
-    from ..stream import FrameStream
-
-    def header():
-        return _text.read_dump_frame(reader.pairs.path, reader.pairs.index, k, chunk_rows=rows)
-
-    def validated(pf, first):
-        table = contacts_of(pf, first)
-        try:
-            return snap.with_contacts(table)
-        except InputError as exc:
-            raise InputError(f"{reader.pairs.path} (timestep {pf.step}, the chunk from row "
-                             f"{first + 1}): {exc}") from None
-
-    def chunks():
-        if reader.pairs is None:
-            return
-        first = 0
-        for pf in header().chunks():
-            yield validated(pf, first)
-            first += pf.n
-
-    def byte_split(comm):
-        head = header()
-        begin, end, _ = head.region
-        size = BLOCK_ROWS
-        offsets = _text.block_offsets(reader.pairs.path, begin, end, head.n, size, comm)
-        for b in share(n_blocks(head.n, size), comm.Get_rank(), comm.Get_size()):
-            row0 = b * size
-            count = min(size, head.n - row0)
-            part = validated(head.rows(offsets[b], offsets[b + 1], row0, count), row0)
-            yield Block(b, part.ci, part.cj, part.cpoint, part.cforce, part.normal)
-
-    n = 0
-    if reader.pairs is not None:
-        n = header().n
-    return FrameStream(snap, chunks, f"{reader.path.name} frame {k}", n_contacts=n,
-                       split=byte_split if reader.pairs is not None and split else None)
-
-
-def sphere_contact_points(x, radius, ri, rj, branch_ij, dist=None):
-    """Contact points ``x_i + (r_i - overlap/2) n`` of sphere pairs, with ``branch_ij`` the
-    vector from i to j (minimum image), the unit normal and the overlap."""
-    d = np.linalg.norm(branch_ij, axis=1) if dist is None else dist
-    safe = np.where(d > 0, d, 1.0)
-    n = branch_ij / safe[:, None]
-    overlap = radius[ri] + radius[rj] - d
-    c = x[ri] + (radius[ri] - 0.5 * overlap)[:, None] * n
-    return c, n, overlap
-
-
-_ID_INDEX = {}          # one entry: the id array of the frame being read -> its sort
-
-
-def _id_index(ids):
-    """``(order, sorted_ids)`` of an atoms frame's ids, kept while that array lives, so the
-    chunks of a streamed frame do not sort the ids again."""
-    hit = _ID_INDEX.get(id(ids))
-    if hit is not None and hit[0]() is ids:
-        return hit[1], hit[2]
-    order = np.argsort(ids, kind="stable")
-    _ID_INDEX.clear()
-    _ID_INDEX[id(ids)] = (weakref.ref(ids), order, ids[order])
-    return order, ids[order]
-
-
-def match_rows(ids, wanted, path, what, line=None, first_line=None):
-    """Row of each wanted id in ``ids`` (unique; a ReadError names the first unknown one, at
-    ``line``, or at line ``first_line + row`` when the rows start there)."""
-    if len(ids) == 0 and len(wanted):
-        raise ReadError(path, f"{what} rows name atoms, but the atoms frame has none",
-                        line=line, expected="atom ids present in the atoms dump of the same "
-                                            "timestep")
-    if len(wanted) == 0:
-        return np.zeros(0, np.int64)
-    order, srt = _id_index(ids)
-    if srt[-1] - srt[0] == len(srt) - 1:
-        # contiguous ids (1..n in some order): a row is an offset, no search
-        pos = wanted - srt[0]
-        ok = (pos >= 0) & (pos < len(srt))
-        pos = np.where(ok, pos, 0)
-    else:
-        pos = np.minimum(np.searchsorted(srt, wanted), len(ids) - 1)
-        ok = srt[pos] == wanted
-    if not np.all(ok):
-        r = int(np.flatnonzero(~ok)[0])
-        raise ReadError(path, f"{what} row {r + 1} names atom {int(wanted[r])}, which is not in "
-                              f"the atoms frame",
-                        line=line if first_line is None else first_line + r,
-                        expected="atom ids present in the atoms dump of the same timestep")
-    return order[pos]
 
 
 @register_reader("lammps", extensions=(".dump", ".lammpstrj"), sniff=sniff_dump,
@@ -465,7 +234,7 @@ class LammpsReader(Reader):
         if "id" not in wf.names:
             raise ReadError(path, "the wall dump has no 'id' column",
                             expected="dump custom ... id f_WALL[1] ... f_WALL[8]")
-        pat = re.compile(r"^f_([^\[]+)\[(\d+)\]$")
+        pat = FIX_COLUMN
         fixes = {}
         for j, n in enumerate(wf.names):
             m = pat.match(n)

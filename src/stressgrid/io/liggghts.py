@@ -15,7 +15,7 @@ the compute's keyword list, given as ``keywords=`` (contacts) / ``wall_keywords=
 string, a list, or a dict ``{compute ID: keywords}`` -- or read from the input script
 (``input=``: its ``compute ID group pair/gran/local kw ...`` / ``wall/gran/local`` lines). The
 columns are written in the code's block order, whatever order the keywords were listed in
-(LIGGGHTS 3.8 ``src/compute_pair_gran_local.cpp``; FORMATS.md §3.1): ``pos`` (6), ``vel`` (6),
+(LIGGGHTS 3.8 ``src/compute_pair_gran_local.cpp``): ``pos`` (6), ``vel`` (6),
 ``id`` (3), ``force`` (3), ``force_normal`` (3), ``force_tangential`` (3), ``torque`` (3),
 ``torque_normal`` (3), ``torque_tangential`` (3), ``history`` (the contact model's count,
 inferred from the highest ``c_ID[k]`` dumped), ``contactArea`` (1), ``delta`` (1),
@@ -65,7 +65,6 @@ unchanged.
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
@@ -74,10 +73,12 @@ from ..geometry import min_image
 from ..errors import InputError, ReadError, display_name
 from ._registry import register_reader
 from .base import Reader
-from ._common import int_column, unique_ids
+from ._common import (COMPUTE_COLUMN, int_column, match_rows, sphere_contact_points,
+                      unique_ids)
+from ._common import unit_dims as _dims
+from ._dumps import atoms_table, contact_stream, open_dumps
 from ._script import commands, gravity as script_gravity
-from .lammps import (contact_stream, _dims, atoms_table, match_rows, open_dumps, parse_computes,
-                     sphere_contact_points)
+from .lammps import parse_computes
 
 __all__ = ["LiggghtsReader", "BLOCKS", "column_names"]
 
@@ -104,7 +105,6 @@ DEFAULT_KEYWORDS = ("pos", "vel", "id", "force", "torque", "history", "contactAr
 _FLAGS = ("verbose",)                       # keywords without columns
 _GENERAL = ("update_on_run_end",)           # general compute keywords taking one value
 _STYLE = {"contacts": "pair/gran/local", "walls": "wall/gran/local"}
-_OPAQUE = re.compile(r"^c_([^\[]+)\[(\d+)\]$")
 _POSITION_TOLERANCE = 0.1                   # pos columns vs the atoms dump, in radii
 
 
@@ -326,7 +326,7 @@ class LiggghtsReader(Reader):
                                  f"{cid} {_STYLE[kind]} (Python: {opt}= or input=)")
 
     def _names(self, frame, kind, path):
-        hits = [(n, _OPAQUE.match(n)) for n in frame.names]
+        hits = [(n, COMPUTE_COLUMN.match(n)) for n in frame.names]
         cids = {}
         for n, m in hits:
             if m:

@@ -33,7 +33,7 @@ import pandas as pd
 
 from ..errors import InputError, ReadError, display_name
 from ..output.files import atomic_output, check_targets
-from ..snapshot import CONTACT_COLUMNS, PARTICLE_COLUMNS, WALL_COLUMNS, Snapshot
+from ..snapshot import CONTACT_COLUMNS, PARTICLE_COLUMNS, WALL_COLUMNS
 from ._registry import register_reader
 from .base import Reader
 
@@ -198,22 +198,16 @@ class TableReader(Reader):
         return 1
 
     def _read_frame(self, k):
-        return read(self.path, self.contacts_path, self.walls_path, self.gravity,
-                    mapping=self.mapping, **self.meta)
-
-
-def read(path: Path, contacts=None, walls=None, gravity=(0.0, 0.0, -9.81), mapping=None, **meta):
-    particles = _load(Path(path), "particle", mapping)
-    cdf = _load(Path(contacts), "contact", mapping) if contacts is not None else None
-    wdf = _load(Path(walls), "wall contact", mapping) if walls is not None else None
-    files = [display_name(path)] + [display_name(f) for f in (contacts, walls) if f is not None]
-    meta.setdefault("source", {"format": "table", "files": files})
-    try:
-        return Snapshot(particles, cdf, wdf, gravity=gravity, **meta)
-    except InputError as exc:
-        text = str(exc)
-        table = {"contacts": contacts, "wall_contacts": walls}.get(text.split(":", 1)[0])
-        raise InputError(f"{table or path}: {text}") from None
+        particles = _load(Path(self.path), "particle", self.mapping)
+        cdf = _load(Path(self.contacts_path), "contact", self.mapping) \
+            if self.contacts_path is not None else None
+        wdf = _load(Path(self.walls_path), "wall contact", self.mapping) \
+            if self.walls_path is not None else None
+        meta = dict(self.meta)
+        files = [display_name(f) for f in (self.path, self.contacts_path, self.walls_path)
+                 if f is not None]
+        meta.setdefault("source", {"format": "table", "files": files})
+        return self._snapshot(particles, cdf, wdf, gravity=self.gravity, **meta)
 
 
 def write(directory, snap, overwrite=False, kind="csv"):

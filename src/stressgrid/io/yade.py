@@ -75,7 +75,7 @@ from ._registry import register_reader
 from ._text import parse_block
 from .base import Reader
 from ._common import int_column
-from .lammps import match_rows
+from ._common import match_rows
 
 __all__ = ["YadeReader", "INTERACTION_COLUMNS", "PARTICLE_FORMATS"]
 
