@@ -81,7 +81,7 @@ def statics(sim):
     snap = sim.snapshot()
     table = sg.compare(snap)
     weight = snap.mass.sum() * 9.81
-    return (snap.wforce[:, 2].sum() / weight, table.loc["bagi", "rai"],
+    return (snap.wall_force[:, 2].sum() / weight, table.loc["bagi", "rai"],
             table.loc["weber", "rai"])
 
 

@@ -94,9 +94,9 @@ def naive_stress(snap, formula, inside, volume, a, dw, origin=(0, 0, 0), positio
             rec["x"] = np.array(positions[p])
     internal, external = [], []
     for k in range(snap.n_contacts):
-        i, j = int(snap.ci[k]), int(snap.cj[k])
-        f = np.array(snap.cforce[k])
-        c = np.array(snap.cpoint[k])
+        i, j = int(snap.contact_i[k]), int(snap.contact_j[k])
+        f = np.array(snap.contact_force[k])
+        c = np.array(snap.contact_point[k])
         if inside[i] and inside[j]:
             l = min_image(parts[j]["x"] - parts[i]["x"], period)
             internal.append((f, l))
@@ -107,11 +107,11 @@ def naive_stress(snap, formula, inside, volume, a, dw, origin=(0, 0, 0), positio
             xe = parts[j]["x"] + min_image(c - parts[j]["x"], period)
             external.append((-f, xe, parts[j]["x"]))
     for k in range(snap.n_wall_contacts):
-        i = int(snap.wi[k])
+        i = int(snap.wall_i[k])
         if inside[i]:
-            c = np.array(snap.wpoint[k])
+            c = np.array(snap.wall_point[k])
             xe = parts[i]["x"] + min_image(c - parts[i]["x"], period)
-            external.append((np.array(snap.wforce[k]), xe, parts[i]["x"]))
+            external.append((np.array(snap.wall_force[k]), xe, parts[i]["x"]))
     members = [p for p in range(len(parts)) if inside[p]]
 
     def outer(u, v):
@@ -172,15 +172,15 @@ def naive_kinematics(snap):
     F = [np.zeros(3) for _ in range(n)]
     tau = [np.zeros(3) for _ in range(n)]
     for k in range(snap.n_contacts):
-        for p, sign in ((int(snap.ci[k]), 1.0), (int(snap.cj[k]), -1.0)):
-            f = sign * np.array(snap.cforce[k])
-            r = min_image(np.array(snap.cpoint[k]) - snap.x[p], snap.period)
+        for p, sign in ((int(snap.contact_i[k]), 1.0), (int(snap.contact_j[k]), -1.0)):
+            f = sign * np.array(snap.contact_force[k])
+            r = min_image(np.array(snap.contact_point[k]) - snap.x[p], snap.period)
             F[p] = F[p] + f
             tau[p] = tau[p] + np.cross(r, f)
     for k in range(snap.n_wall_contacts):
-        p = int(snap.wi[k])
-        f = np.array(snap.wforce[k])
-        r = min_image(np.array(snap.wpoint[k]) - snap.x[p], snap.period)
+        p = int(snap.wall_i[k])
+        f = np.array(snap.wall_force[k])
+        r = min_image(np.array(snap.wall_point[k]) - snap.x[p], snap.period)
         F[p] = F[p] + f
         tau[p] = tau[p] + np.cross(r, f)
     a = np.zeros((n, 3))

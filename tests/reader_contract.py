@@ -12,14 +12,14 @@ import pytest
 
 import stressgrid as sg
 
-ARRAYS = ("ids", "x", "v", "w", "mass", "semi", "ci", "cj", "cpoint", "cforce", "wi", "wpoint",
-          "wforce", "gravity")
+ARRAYS = ("ids", "x", "v", "w", "mass", "semi", "contact_i", "contact_j", "contact_point",
+          "contact_force", "wall_i", "wall_point", "wall_force", "gravity")
 
 
 def same_snapshot(a, b):
     for name in ARRAYS:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    for name in ("a_data", "dw_data", "rot"):
+    for name in ("data_acceleration", "data_angular_acceleration", "rot"):
         x, y = getattr(a, name), getattr(b, name)
         assert (x is None) == (y is None), name
         if x is not None:

@@ -107,9 +107,9 @@ def test_shuffled_blocks_are_reordered_and_agree_with_one_plain_pass(tmp_path, m
     # the reordered block holds the same contacts: renumbered rows, same forces
     _, _, blk, original, _ = next(p for p in prepared if p[1])
     order, rank = sums._morton(fresh)
-    assert sorted(map(tuple, np.column_stack([order[blk.ci], order[blk.cj]]))) == \
-        sorted(map(tuple, np.column_stack([original.ci, original.cj])))
-    assert np.isclose(blk.cforce.sum(), original.cforce.sum(), rtol=1e-12)
+    assert sorted(map(tuple, np.column_stack([order[blk.contact_i], order[blk.contact_j]]))) == \
+        sorted(map(tuple, np.column_stack([original.contact_i, original.contact_j])))
+    assert np.isclose(blk.contact_force.sum(), original.contact_force.sum(), rtol=1e-12)
 
 
 def _lattice(side, shuffle):

@@ -273,3 +273,16 @@ def test_other_argument_errors():
     with pytest.raises(sg.InputError, match="has walls and no wall contacts"):
         sg.stress(walls, "desaxce")
     assert np.isfinite(sg.stress(walls, "bagi")).all()   # Bagi needs no kinematics
+
+
+def test_the_old_attribute_names_still_work_with_a_deprecation_warning():
+    from stressgrid.snapshot import RENAMED
+
+    snap = sg.examples.random_assembly(12, seed=1)
+    for old, new in RENAMED.items():
+        with pytest.warns(DeprecationWarning, match=f"Snapshot.{old} is deprecated; use "
+                                                    f"Snapshot.{new}"):
+            value = getattr(snap, old)
+        assert value is getattr(snap, new)
+    with pytest.raises(AttributeError, match="no attribute 'bogus'"):
+        snap.bogus

@@ -162,8 +162,8 @@ def _balanced_at_rest(snap):
     n = snap.n_particles
     F = np.zeros((n, 3))
     tau = np.zeros((n, 3))
-    for rows, pts, fs in ((snap.ci, snap.cpoint, snap.cforce), (snap.cj, snap.cpoint, -snap.cforce),
-                          (snap.wi, snap.wpoint, snap.wforce)):
+    for rows, pts, fs in ((snap.contact_i, snap.contact_point, snap.contact_force), (snap.contact_j, snap.contact_point, -snap.contact_force),
+                          (snap.wall_i, snap.wall_point, snap.wall_force)):
         np.add.at(F, rows, fs)
         np.add.at(tau, rows, np.cross(pts - snap.x[rows], fs))
     F += snap.mass[:, None] * snap.gravity

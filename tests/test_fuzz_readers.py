@@ -96,7 +96,7 @@ def test_damaged_file_reads_or_raises_input_error(reader):
             return
         # what was read is a whole, valid snapshot
         assert snap.n_particles > 0
-        assert np.all(np.isfinite(snap.x)) and np.all(np.isfinite(snap.cforce))
+        assert np.all(np.isfinite(snap.x)) and np.all(np.isfinite(snap.contact_force))
         outcomes["read"] += 1
 
     try:

@@ -17,8 +17,8 @@ from stressgrid.io import table as table_io
 
 
 def _same(a, b):
-    for attr in ("ids", "x", "v", "w", "mass", "semi", "ci", "cj", "cpoint", "cforce", "wi",
-                 "wpoint", "wforce", "gravity"):
+    for attr in ("ids", "x", "v", "w", "mass", "semi", "contact_i", "contact_j", "contact_point",
+                 "contact_force", "wall_i", "wall_point", "wall_force", "gravity"):
         np.testing.assert_array_equal(getattr(a, attr), getattr(b, attr), err_msg=attr)
 
 
@@ -214,7 +214,7 @@ def test_particles_and_contacts_vtk(tmp_path):
                                sg.particle_stress(snap))
     lines = pv.read(cp)
     assert lines.n_cells == snap.n_contacts and lines.n_points == 2 * snap.n_contacts
-    np.testing.assert_array_equal(lines.cell_data["force"], snap.cforce)
+    np.testing.assert_array_equal(lines.cell_data["force"], snap.contact_force)
     with pytest.raises(sg.InputError, match="exists; not overwritten"):
         write_particles(snap, pp)
 

@@ -191,10 +191,10 @@ def test_convert_to_a_paraview_series_with_wall_contacts(run, tmp_path):
         snap = run[k]
         walls = pv.read(tmp_path / f"bed/bed_{k:06d}_walls.vtp")
         assert walls.n_cells == snap.n_wall_contacts
-        np.testing.assert_array_equal(walls.cell_data["force"], snap.wforce)
+        np.testing.assert_array_equal(walls.cell_data["force"], snap.wall_force)
         # the floor pushes up: compressive normal force, and the line ends on the floor
         assert np.all(walls.cell_data["normal_force"] > 0)
-        np.testing.assert_allclose(walls.points[1::2, 1], snap.wpoint[:, 1])
+        np.testing.assert_allclose(walls.points[1::2, 1], snap.wall_point[:, 1])
         contacts = pv.read(tmp_path / f"bed/bed_{k:06d}_contacts.vtp")
         assert contacts.n_cells == snap.n_contacts
     # a second run without --force leaves every file as it was

@@ -33,7 +33,7 @@ def test_format_is_sniffed_and_frames_indexed(dumps):
         assert frames[-1].meta["step"] == 150000
     assert dumps.n_particles == 600 and dumps.n_contacts == 1224 and dumps.n_wall_contacts == 207
     assert dumps.meta["domain"][1][2] == pytest.approx(0.08)
-    assert dumps.a_data is not None          # fx fy fz (total force) give accelerations
+    assert dumps.data_acceleration is not None          # fx fy fz (total force) give accelerations
 
 
 def test_weber_equals_lammps_pair_virial(dumps):
@@ -49,9 +49,9 @@ def test_weber_equals_lammps_pair_virial(dumps):
 def test_dumps_and_tables_give_the_same_snapshot(dumps, tables):
     np.testing.assert_array_equal(dumps.ids, tables.ids)
     np.testing.assert_allclose(dumps.x, tables.x, rtol=1e-15)
-    np.testing.assert_array_equal(dumps.ids[dumps.ci], tables.ids[tables.ci])
-    np.testing.assert_allclose(dumps.cforce, tables.cforce, rtol=1e-12, atol=1e-18)
-    np.testing.assert_allclose(dumps.cpoint, tables.cpoint, rtol=1e-12)
+    np.testing.assert_array_equal(dumps.ids[dumps.contact_i], tables.ids[tables.contact_i])
+    np.testing.assert_allclose(dumps.contact_force, tables.contact_force, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(dumps.contact_point, tables.contact_point, rtol=1e-12)
     for name in sg.FORMULAS:
         np.testing.assert_allclose(sg.stress(dumps, name, kinematics="derived"),
                                    sg.stress(tables, name, kinematics="derived"),
@@ -61,8 +61,8 @@ def test_dumps_and_tables_give_the_same_snapshot(dumps, tables):
 def test_round_trip_to_native(dumps, tmp_path):
     sg.write(tmp_path / "bed.h5", dumps)
     back = sg.read(tmp_path / "bed.h5")
-    np.testing.assert_array_equal(back.cforce, dumps.cforce)
-    np.testing.assert_array_equal(back.a_data, dumps.a_data)
+    np.testing.assert_array_equal(back.contact_force, dumps.contact_force)
+    np.testing.assert_array_equal(back.data_acceleration, dumps.data_acceleration)
     np.testing.assert_array_equal(sg.stress(back, "desaxce"), sg.stress(dumps, "desaxce"))
 
 
@@ -82,7 +82,7 @@ def test_opaque_compute_columns_mapped_by_script_or_option(dumps, tmp_path):
     b = sg.read(ATOMS, contacts=pairs, walls=WALLS,
                 computes={"pl": " ".join(pl), "pp": "property/local patom1 patom2"})
     for snap in (a, b):
-        np.testing.assert_array_equal(snap.cforce, dumps.cforce)
+        np.testing.assert_array_equal(snap.contact_force, dumps.contact_force)
     with pytest.raises(sg.ReadError, match=r"column 'c_pp\[1\]' comes from compute 'pp', whose "
                                            r"keywords are unknown"):
         sg.read(ATOMS, contacts=pairs)
@@ -212,7 +212,7 @@ def test_pieces_give_the_same_frame(monkeypatch, dumps):
     monkeypatch.setattr(_text, "PIECE_BYTES", 997)
     small = sg.read(ATOMS, contacts=PAIRS, walls=WALLS)
     np.testing.assert_array_equal(small.x, dumps.x)
-    np.testing.assert_array_equal(small.cforce, dumps.cforce)
+    np.testing.assert_array_equal(small.contact_force, dumps.contact_force)
 
 
 def test_errors_in_late_pieces_name_the_right_line(monkeypatch, tmp_path):

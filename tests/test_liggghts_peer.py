@@ -118,10 +118,10 @@ def test_both_beds_are_at_rest(ref, lig):
     weight = lig.mass * 9.81
     assert np.sqrt(np.mean(np.sum(lig.v ** 2, axis=1))) < 1e-4
     # fx fy fz of the dump is the total force, gravity included: a = f / m
-    assert np.max(np.linalg.norm(lig.a_data, axis=1) * lig.mass / weight) < 1e-3
+    assert np.max(np.linalg.norm(lig.data_acceleration, axis=1) * lig.mass / weight) < 1e-3
     for snap in (ref["snap"], lig):
         assert snap.n_particles == 300
-        assert snap.wforce[:, 2].sum() == pytest.approx(snap.mass.sum() * 9.81, rel=1e-4)
+        assert snap.wall_force[:, 2].sum() == pytest.approx(snap.mass.sum() * 9.81, rel=1e-4)
 
 
 # ---------------------------------------------------------------- the comparison
@@ -147,9 +147,9 @@ def test_sigma_zz_is_weight_moment_plus_wall_moment(ref, lig):
     for name, snap in (("refdem", ref["snap"]), ("liggghts", lig)):
         szz = sg.stress(snap, "bagi", region=region)[2, 2]
         gravity = -float(np.sum(snap.mass * 9.81 * snap.x[:, 2])) / vol
-        walls = float(np.sum(snap.wpoint[:, 2] * snap.wforce[:, 2])) / vol
+        walls = float(np.sum(snap.wall_point[:, 2] * snap.wall_force[:, 2])) / vol
         floor = _is_floor(snap)
-        side = float(np.sum(snap.wpoint[~floor, 2] * snap.wforce[~floor, 2])) / vol
+        side = float(np.sum(snap.wall_point[~floor, 2] * snap.wall_force[~floor, 2])) / vol
         # the identity holds up to the residual accelerations of a bed at rest
         assert szz == pytest.approx(gravity + walls, rel=1e-3)
         assert walls == pytest.approx(side, abs=1e-3 * abs(szz))

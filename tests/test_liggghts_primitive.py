@@ -47,12 +47,12 @@ def test_steps_gravity_default_keywords_and_walls(run):
     assert snap.n_contacts > 50 and snap.n_wall_contacts > 20
     assert snap.meta["source"]["primitive_walls"] == dict(enumerate(WALLS))
     floor = snap.wall_label == 0
-    np.testing.assert_allclose(snap.wpoint[floor, 1], 0.0, atol=0)         # on the plane
-    assert np.all(snap.wforce[floor, 1] > 0)                               # pushes up (+y)
+    np.testing.assert_allclose(snap.wall_point[floor, 1], 0.0, atol=0)         # on the plane
+    assert np.all(snap.wall_force[floor, 1] > 0)                               # pushes up (+y)
     xhi = snap.wall_label == 2
-    np.testing.assert_allclose(snap.wpoint[xhi, 0], 0.012, rtol=1e-15)
+    np.testing.assert_allclose(snap.wall_point[xhi, 0], 0.012, rtol=1e-15)
     # the floor carries the bed's weight less what the side walls' friction holds
-    assert 0.5 < snap.wforce[floor, 1].sum() / (snap.mass.sum() * 9.81) <= 1.0 + 1e-9
+    assert 0.5 < snap.wall_force[floor, 1].sum() / (snap.mass.sum() * 9.81) <= 1.0 + 1e-9
 
 
 @pytest.mark.parametrize("k", range(1, len(STEPS)))
@@ -71,26 +71,26 @@ def test_wall_forces_close_every_particles_force_balance(run, k):
     snap = run[k]
     a, _, _ = kinematics(snap, "derived")
     m = snap.mass[:, None]
-    assert np.abs(m * (a - snap.a_data)).max() < 1e-10 * _weight(snap)
+    assert np.abs(m * (a - snap.data_acceleration)).max() < 1e-10 * _weight(snap)
     # without one wall's forces the balance is broken by a sizeable fraction of a weight
     side = snap.wall_label == 1
-    assert np.abs(snap.wforce[side]).max() > 1e-3 * _weight(snap)
+    assert np.abs(snap.wall_force[side]).max() > 1e-3 * _weight(snap)
 
 
 def test_lever_arm_contact_points_close_the_torque_balance():
     snap = _open(wall_point="lever_arm")[-1]
     _, dw, _ = kinematics(snap, "derived")
     inertia = 0.4 * snap.mass * snap.semi[:, 0] ** 2
-    arm = np.linalg.norm(snap.wpoint - snap.x[snap.wi], axis=1)
-    r = snap.semi[snap.wi, 0]
+    arm = np.linalg.norm(snap.wall_point - snap.x[snap.wall_i], axis=1)
+    r = snap.semi[snap.wall_i, 0]
     np.testing.assert_allclose(arm, r - 0.5 * (r - _gap(snap)), rtol=1e-12)   # r - overlap/2
-    torque = np.abs(np.cross(snap.wpoint - snap.x[snap.wi], snap.wforce)).max()
-    err = np.abs((dw - snap.dw_data) * inertia[:, None]).max()
+    torque = np.abs(np.cross(snap.wall_point - snap.x[snap.wall_i], snap.wall_force)).max()
+    err = np.abs((dw - snap.data_angular_acceleration) * inertia[:, None]).max()
     assert err < 1e-9 * torque
     # the surface point (the default) gives the engine's torque only to the overlap's order
     snap = _open()[-1]
     _, dw, _ = kinematics(snap, "derived")
-    assert np.abs((dw - snap.dw_data) * inertia[:, None]).max() > 1e-6 * torque
+    assert np.abs((dw - snap.data_angular_acceleration) * inertia[:, None]).max() > 1e-6 * torque
 
 
 def _gap(snap):
@@ -99,7 +99,7 @@ def _gap(snap):
     value = {0: 0.0, 1: 0.0, 2: 0.012, 3: 0.0, 4: 0.012}
     ax = np.array([axis[int(w)] for w in snap.wall_label])
     at = np.array([value[int(w)] for w in snap.wall_label])
-    return np.abs(snap.x[snap.wi, ax] - at)
+    return np.abs(snap.x[snap.wall_i, ax] - at)
 
 
 def _copy_without(tmp_path, columns):

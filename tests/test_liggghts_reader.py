@@ -48,13 +48,13 @@ def test_reads_the_real_fixture(snap):
     assert src["format"] == "liggghts" and src["contact_points"] == "dumped (contactPoint)"
     assert src["mesh_names"] == ["floor", "xlo", "xhi", "ylo", "yhi"]
     assert sorted(set(snap.wall_label.tolist())) == [0, 1, 2, 3, 4]
-    assert snap.a_data is not None and snap.has_angular_velocity
+    assert snap.data_acceleration is not None and snap.has_angular_velocity
     np.testing.assert_allclose(snap.meta["domain"][1], [0.022, 0.022, 0.062])
     np.testing.assert_allclose(snap.semi, 0.0015)
     # the walls carry the bed's weight, most of it on the floor (mesh 0)
     weight = snap.mass.sum() * 9.81
-    assert snap.wforce[:, 2].sum() == pytest.approx(weight, rel=1e-6)
-    assert snap.wforce[snap.wall_label == 0, 2].sum() > 0.5 * weight
+    assert snap.wall_force[:, 2].sum() == pytest.approx(weight, rel=1e-6)
+    assert snap.wall_force[snap.wall_label == 0, 2].sum() > 0.5 * weight
 
 
 def test_keywords_in_any_order_give_the_code_order(snap):
@@ -65,10 +65,10 @@ def test_keywords_in_any_order_give_the_code_order(snap):
     b = _read(input=None, keywords={"pgl": PAIR_KW}, wall_keywords={"wgl": WALL_KW},
               gravity=(0.0, 0.0, -9.81))
     for other in (a, b):
-        np.testing.assert_array_equal(other.cforce, snap.cforce)
-        np.testing.assert_array_equal(other.cpoint, snap.cpoint)
-        np.testing.assert_array_equal(other.wforce, snap.wforce)
-        np.testing.assert_array_equal(other.wpoint, snap.wpoint)
+        np.testing.assert_array_equal(other.contact_force, snap.contact_force)
+        np.testing.assert_array_equal(other.contact_point, snap.contact_point)
+        np.testing.assert_array_equal(other.wall_force, snap.wall_force)
+        np.testing.assert_array_equal(other.wall_point, snap.wall_point)
     assert column_names(shuffled)[12:18] == ["id1", "id2", "periodic", "fx", "fy", "fz"]
     assert column_names("heatFlux pos delta")[-1] == "heatFlux"
     assert column_names("pos id force history", n_columns=18)[-6:] == \
@@ -102,15 +102,15 @@ def test_reader_contract_multiframe(tmp_path):
 def test_force_balance_per_particle(snap):
     """sum of contact forces (+F on id1, -F on id2) + wall forces + m g = m a (a = fx/m)."""
     total = np.zeros((snap.n_particles, 3))
-    np.add.at(total, snap.ci, snap.cforce)
-    np.add.at(total, snap.cj, -snap.cforce)
-    np.add.at(total, snap.wi, snap.wforce)
+    np.add.at(total, snap.contact_i, snap.contact_force)
+    np.add.at(total, snap.contact_j, -snap.contact_force)
+    np.add.at(total, snap.wall_i, snap.wall_force)
     weight = snap.mass.max() * 9.81
-    residual = total + snap.mass[:, None] * snap.gravity - snap.mass[:, None] * snap.a_data
+    residual = total + snap.mass[:, None] * snap.gravity - snap.mass[:, None] * snap.data_acceleration
     assert np.abs(residual).max() < 1e-12 * weight               # 3.5e-15 observed
-    flipped = -total + snap.mass[:, None] * snap.gravity - snap.mass[:, None] * snap.a_data
+    flipped = -total + snap.mass[:, None] * snap.gravity - snap.mass[:, None] * snap.data_acceleration
     assert np.abs(flipped).max() > weight                        # the sign matters
-    assert np.abs(snap.mass[:, None] * snap.a_data).max() < 1e-2 * weight   # at rest
+    assert np.abs(snap.mass[:, None] * snap.data_acceleration).max() < 1e-2 * weight   # at rest
 
 
 def test_weber_equals_liggghts_pair_stress(snap):
@@ -179,9 +179,9 @@ def test_column_facts_on_the_real_file(snap):
     np.testing.assert_allclose(vec(W, "tqx", "tqy", "tqz"),
                                np.cross(arm, vec(W, "fx", "fy", "fz")), rtol=1e-9, atol=1e-20)
     # the reader's contacts are these rows
-    np.testing.assert_array_equal(snap.ids[snap.ci], P["id1"])
-    np.testing.assert_array_equal(snap.cforce, f)
-    np.testing.assert_array_equal(snap.wpoint, c)
+    np.testing.assert_array_equal(snap.ids[snap.contact_i], P["id1"])
+    np.testing.assert_array_equal(snap.contact_force, f)
+    np.testing.assert_array_equal(snap.wall_point, c)
 
 
 def _drop_columns(src, dst, first, count):
@@ -211,13 +211,13 @@ def test_contact_points_rebuilt_without_contact_point_keyword(snap, tmp_path):
     other = _read(contacts=pairs, input=None, keywords=PAIR_KW.replace("contactPoint", ""),
                   wall_keywords=WALL_KW)
     assert other.meta["source"]["contact_points"] == "rebuilt from radii (spheres)"
-    np.testing.assert_allclose(other.cpoint, snap.cpoint, rtol=0, atol=1e-17)  # equal radii
-    np.testing.assert_array_equal(other.cforce, snap.cforce)
+    np.testing.assert_allclose(other.contact_point, snap.contact_point, rtol=0, atol=1e-17)  # equal radii
+    np.testing.assert_array_equal(other.contact_force, snap.contact_force)
     # force from force_normal + force_tangential when 'force' is not dumped
     noforce = _drop_columns(PAIRS, tmp_path / "noforce.dump", 16, 3)
     third = _read(contacts=noforce, input=None, keywords=PAIR_KW.replace("force ", ""),
                   wall_keywords=WALL_KW)
-    np.testing.assert_allclose(third.cforce, snap.cforce, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(third.contact_force, snap.contact_force, rtol=0, atol=1e-15)
 
 
 def test_columns_of_other_computes_are_kept_aside(snap, tmp_path):
@@ -237,8 +237,8 @@ def test_columns_of_other_computes_are_kept_aside(snap, tmp_path):
     script.write_text(DECK.read_text() + "compute pl all property/local patom1 patom2\n")
     for kw in ({"input": script}, {"input": script, "keywords": PAIR_KW}):
         other = _read(contacts=pairs, **kw)
-        np.testing.assert_array_equal(other.cforce, snap.cforce)
-        np.testing.assert_array_equal(other.cpoint, snap.cpoint)
+        np.testing.assert_array_equal(other.contact_force, snap.contact_force)
+        np.testing.assert_array_equal(other.contact_point, snap.contact_point)
     with pytest.raises(sg.ReadError, match=r"pairs.dump: column 'c_pl\[1\]' comes from compute "
                                            r"'pl', whose keywords are unknown"):
         _read(contacts=pairs, input=None, keywords={"pgl": PAIR_KW}, wall_keywords=WALL_KW)
@@ -281,14 +281,14 @@ def test_periodic_pairs_use_minimum_image(tmp_path):
     s = sg.read(atoms, format="liggghts", contacts=pairs, keywords="pos id force delta "
                 "contactPoint", gravity=(0, 0, 0))
     assert s.meta["periodic"] == (True, False, False)
-    np.testing.assert_allclose(s.cpoint[0], [cp_x, 0.005, 0.005])
+    np.testing.assert_allclose(s.contact_point[0], [cp_x, 0.005, 0.005])
     np.testing.assert_allclose(s.normal[0], [-1, 0, 0])              # i -> j through x = 0
     w = sg.stress(s, "weber", volume=1.0)
     assert w[0, 0] == pytest.approx(0.5 * -0.0018)                   # f_x l_x, l = -0.0018
     no_cp = _drop_columns(pairs, tmp_path / "p2.pairs.dump", 14, 3)
     rebuilt = sg.read(atoms, format="liggghts", contacts=no_cp, keywords="pos id force delta",
                       gravity=(0, 0, 0))
-    np.testing.assert_allclose(rebuilt.cpoint[0], [xa - 0.0009, 0.005, 0.005])
+    np.testing.assert_allclose(rebuilt.contact_point[0], [xa - 0.0009, 0.005, 0.005])
     assert rebuilt.overlap[0] == pytest.approx(0.0002)
 
 

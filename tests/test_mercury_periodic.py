@@ -79,11 +79,11 @@ def render(snap, folder, restart=True):
 
     crossing = 0
     for c in range(snap.n_contacts):
-        i, j = int(snap.ci[c]), int(snap.cj[c])
-        f_i = snap.cforce[c]
+        i, j = int(snap.contact_i[c]), int(snap.contact_j[c])
+        f_i = snap.contact_force[c]
         d = x[j] - x[i]
         img = np.round(d / np.where(L > 0, L, 1.0)) * np.array([1, 0, 1])
-        cp_i = x[i] + snap.min_image((snap.cpoint[c] - x[i])[None])[0]
+        cp_i = x[i] + snap.min_image((snap.contact_point[c] - x[i])[None])[0]
         if not img.any():
             P, I = min(i, j), max(i, j)
             f_P = f_i if P == i else -f_i
@@ -96,13 +96,13 @@ def render(snap, folder, restart=True):
             s = -np.round((x[I] - x[P]) / np.where(L > 0, L, 1.0))
             g = ghost_at[(I, int(s[0]), int(s[2]))]
             xg = x[I] + s * L * np.array([1, 0, 1])
-            cp = x[P] + snap.min_image((snap.cpoint[c] - x[P])[None])[0]
+            cp = x[P] + snap.min_image((snap.contact_point[c] - x[P])[None])[0]
             row(P, g, cp, f_P, (x[P] - xg) / np.linalg.norm(x[P] - xg))
     for w in range(snap.n_wall_contacts):
-        p = int(snap.wi[w])
-        f = snap.wforce[w]
+        p = int(snap.wall_i[w])
+        f = snap.wall_force[w]
         nrm = np.array([0.0, -1.0, 0.0])            # written flipped: -(fn n + ft t) on p
-        row(p, -1, snap.wpoint[w], -f, nrm)
+        row(p, -1, snap.wall_point[w], -f, nrm)
     (folder / "run.data").write_text("\n".join(data) + "\n")
     (folder / "run.fstat").write_text("\n".join(fstat) + "\n")
     if restart:

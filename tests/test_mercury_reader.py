@@ -36,9 +36,9 @@ def tables():
 
 def _pair_table(s):
     """{(lo id, hi id): (force on lo, contact point)} of a snapshot's pair contacts."""
-    i, j = s.ids[s.ci], s.ids[s.cj]
-    f = np.where((i < j)[:, None], s.cforce, -s.cforce)
-    return {(min(a, b), max(a, b)): (f[k], s.cpoint[k]) for k, (a, b) in enumerate(zip(i, j))}
+    i, j = s.ids[s.contact_i], s.ids[s.contact_j]
+    f = np.where((i < j)[:, None], s.contact_force, -s.contact_force)
+    return {(min(a, b), max(a, b)): (f[k], s.contact_point[k]) for k, (a, b) in enumerate(zip(i, j))}
 
 
 def test_registered_and_sniffed():
@@ -64,12 +64,12 @@ def test_reads_back_the_canonical_tables(snap, tables):
         assert np.linalg.norm(f - f_t) <= 1e-9 * np.linalg.norm(f_t)
         assert np.linalg.norm(c - c_t) <= 1e-9 * np.linalg.norm(c_t)
     # the SPEC normal points from i to j
-    d = snap.x[snap.cj] - snap.x[snap.ci]
+    d = snap.x[snap.contact_j] - snap.x[snap.contact_i]
     np.testing.assert_allclose(snap.normal, d / np.linalg.norm(d, axis=1)[:, None], atol=1e-9)
-    w_ours = {(int(snap.ids[i]) + 1, lab): (snap.wforce[k], snap.wpoint[k])
-              for k, (i, lab) in enumerate(zip(snap.wi, snap.wall_label))}
-    w_tab = {(int(tables.ids[i]), lab): (tables.wforce[k], tables.wpoint[k])
-             for k, (i, lab) in enumerate(zip(tables.wi, tables.wall_label))}
+    w_ours = {(int(snap.ids[i]) + 1, lab): (snap.wall_force[k], snap.wall_point[k])
+              for k, (i, lab) in enumerate(zip(snap.wall_i, snap.wall_label))}
+    w_tab = {(int(tables.ids[i]), lab): (tables.wall_force[k], tables.wall_point[k])
+             for k, (i, lab) in enumerate(zip(tables.wall_i, tables.wall_label))}
     assert set(w_ours) == set(w_tab)
     for key, (f, c) in w_ours.items():
         assert np.linalg.norm(f - w_tab[key][0]) <= 1e-9 * np.linalg.norm(w_tab[key][0])
@@ -142,7 +142,7 @@ def test_two_snapshots(tmp_path, snap):
         last = frames[1]
         first = frames[0]
     assert last.meta["time"] == pytest.approx(0.6281601155, abs=1e-12)
-    np.testing.assert_array_equal(first.cforce, snap.cforce)
+    np.testing.assert_array_equal(first.contact_force, snap.contact_force)
     a, b = _pair_table(first), _pair_table(last)
     for key in a:
         assert np.linalg.norm(b[key][0] - 2 * a[key][0]) <= 1e-9 * np.linalg.norm(a[key][0])
@@ -159,11 +159,11 @@ def test_legacy_marker_zero_rebuilds_contact_points(tmp_path, snap):
     old = sg.read(tmp_path / "old.data", contacts=tmp_path / "old.fstat", **KW)
     assert "rebuilt" in old.meta["source"]["contact_points"]
     # pair points: x_i + (r_i - overlap/2) n, the canonical rule, to print precision
-    np.testing.assert_allclose(old.cpoint, snap.cpoint, rtol=1e-9)
-    np.testing.assert_allclose(old.cforce, snap.cforce, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(old.contact_point, snap.contact_point, rtol=1e-9)
+    np.testing.assert_allclose(old.contact_force, snap.contact_force, rtol=0, atol=1e-12)
     # wall points: x + (r - overlap/2) n, half an overlap short of the canonical lever arm
-    gap = np.linalg.norm(old.wpoint - old.x[old.wi], axis=1)
-    r = old.semi[old.wi, 0]
+    gap = np.linalg.norm(old.wall_point - old.x[old.wall_i], axis=1)
+    r = old.semi[old.wall_i, 0]
     assert np.all(gap < r) and np.all(gap > r - 2.5e-6)
 
 
@@ -313,5 +313,5 @@ def test_index_across_read_pieces(tmp_path, monkeypatch, piece):
         assert frames.data.lines == [1, 602]
         assert list(frames.fstat.header_lines) == [1, 1 + 3 + 2 * 1224 + 207]
         for k in (0, 1):
-            np.testing.assert_array_equal(frames[k].cforce, ref[k].cforce)
+            np.testing.assert_array_equal(frames[k].contact_force, ref[k].contact_force)
             np.testing.assert_array_equal(frames[k].x, ref[k].x)

@@ -74,8 +74,8 @@ def test_the_side_walls_share_is_what_the_floor_does_not_carry(study):
     side = study.wall_share(snap)
     floor = np.array([label == "z-" for label in snap.wall_label.tolist()])
     weight = snap.mass.sum() * 9.81
-    assert side + snap.wforce[floor, 2].sum() / weight == pytest.approx(1.0, abs=1e-3)
-    assert snap.wforce[floor, 2].sum() > 0.0 and side != 0.0
+    assert side + snap.wall_force[floor, 2].sum() / weight == pytest.approx(1.0, abs=1e-3)
+    assert snap.wall_force[floor, 2].sum() > 0.0 and side != 0.0
 
 
 def test_a_capped_case_continues_when_its_cap_is_raised(study):

@@ -46,14 +46,14 @@ def _by_id(s):
 
 def _pairs(s):
     """{(lo, hi): (force on lo, contact point)}."""
-    i, j = s.ids[s.ci], s.ids[s.cj]
-    f = np.where((i < j)[:, None], s.cforce, -s.cforce)
-    return {(min(a, b), max(a, b)): (f[k], s.cpoint[k]) for k, (a, b) in enumerate(zip(i, j))}
+    i, j = s.ids[s.contact_i], s.ids[s.contact_j]
+    f = np.where((i < j)[:, None], s.contact_force, -s.contact_force)
+    return {(min(a, b), max(a, b)): (f[k], s.contact_point[k]) for k, (a, b) in enumerate(zip(i, j))}
 
 
 def _walls(s):
-    return {(int(s.ids[i]), int(w)): (s.wforce[k], s.wpoint[k])
-            for k, (i, w) in enumerate(zip(s.wi, s.wall_label))}
+    return {(int(s.ids[i]), int(w)): (s.wall_force[k], s.wall_point[k])
+            for k, (i, w) in enumerate(zip(s.wall_i, s.wall_label))}
 
 
 def _same_as_source(s, src, tol=1e-12, force_tol=None):
@@ -94,15 +94,15 @@ def test_reads_back_the_source(snap, source):
                                rtol=1e-15)
     # the data accelerations from F and M equal those derived from the contacts
     a_der, dw_der, _ = sg.kinematics(snap, "derived")
-    np.testing.assert_allclose(snap.a_data, a_der, rtol=0, atol=1e-12 * np.abs(a_der).max())
-    np.testing.assert_allclose(snap.dw_data, dw_der, rtol=0, atol=1e-10 * np.abs(dw_der).max())
+    np.testing.assert_allclose(snap.data_acceleration, a_der, rtol=0, atol=1e-12 * np.abs(a_der).max())
+    np.testing.assert_allclose(snap.data_angular_acceleration, dw_der, rtol=0, atol=1e-10 * np.abs(dw_der).max())
     for name in sg.FORMULAS:
         ref = sg.stress(source, name)
         for kin in ("derived", "data"):
             np.testing.assert_allclose(sg.stress(snap, name, kinematics=kin), ref, rtol=0,
                                        atol=1e-12 * np.abs(ref).max(), err_msg=f"{name} {kin}")
     # the SPEC normal points from i to j
-    d = snap.x[snap.cj] - snap.x[snap.ci]
+    d = snap.x[snap.contact_j] - snap.x[snap.contact_i]
     assert np.all(np.einsum("ij,ij->i", snap.normal, d) > 0)
 
 
@@ -121,8 +121,8 @@ def test_duplicates_removed_in_any_layout(tmp_path, snap, built):
     for path in (one, csv):
         s = sg.read(PARTICLES, contacts=path, walls=BOUNDARY)
         assert s.meta["source"]["duplicates_removed"] == 12
-        np.testing.assert_array_equal(s.cforce, snap.cforce)
-        np.testing.assert_array_equal(s.cpoint, snap.cpoint)
+        np.testing.assert_array_equal(s.contact_force, snap.contact_force)
+        np.testing.assert_array_equal(s.contact_point, snap.contact_point)
 
 
 def _contact_rows():
@@ -146,8 +146,8 @@ def _balance(on_first, boundary_reversed):
     np.add.at(total, r1, f if on_first else -f)
     np.add.at(total, r2, -f if on_first else f)
     w = sg.read(PARTICLES, walls=BOUNDARY)
-    fw = w.wforce if boundary_reversed else -w.wforce      # reader gives -(normal + tangt)
-    np.add.at(total, w.wi, fw)
+    fw = w.wall_force if boundary_reversed else -w.wall_force      # reader gives -(normal + tangt)
+    np.add.at(total, w.wall_i, fw)
     F = np.loadtxt(PARTICLES, skiprows=2, max_rows=48)[:, 23:26]
     return np.abs(F - total).max() / np.abs(F).max()
 
@@ -197,7 +197,7 @@ def test_left_handed_axes_and_old_ellip3d_layout(tmp_path, built, source):
     s2 = sg.read(old, contacts=CONTACTS, walls=BOUNDARY)
     np.testing.assert_allclose(s2.meta["domain"][0], [0, 0, 0], atol=1e-18)
     np.testing.assert_allclose(s2.meta["domain"][1], [8e-3, 8e-3, 6e-3])
-    np.testing.assert_array_equal(s2.cforce, sg.read(PARTICLES, contacts=CONTACTS).cforce)
+    np.testing.assert_array_equal(s2.contact_force, sg.read(PARTICLES, contacts=CONTACTS).contact_force)
 
 
 def test_options(tmp_path, snap):
@@ -209,11 +209,11 @@ def test_options(tmp_path, snap):
         vals = line.split()
         if len(vals) == 10 and vals[0] != "pos_x":
             raw.setdefault("pos", []).append([float(v) for v in vals[:3]])
-    np.testing.assert_allclose(np.sort(plane.wpoint, axis=0), np.sort(np.array(raw["pos"]),
+    np.testing.assert_allclose(np.sort(plane.wall_point, axis=0), np.sort(np.array(raw["pos"]),
                                                                       axis=0))
     assert plane.meta["source"]["wall_point"] == "plane"
     no_f = sg.read(PARTICLES, total_force=False)
-    assert no_f.a_data is None and no_f.dw_data is None
+    assert no_f.data_acceleration is None and no_f.data_angular_acceleration is None
     with pytest.raises(sg.InputError, match="duplicates: got 'x', expected 'check' or 'first'"):
         sg.read(PARTICLES, duplicates="x")
     with pytest.raises(sg.InputError, match=r"wall_point: got 'mid'"):
@@ -315,4 +315,4 @@ def test_line_index_across_read_pieces(monkeypatch, snap, piece):
     monkeypatch.setattr(sg.io.paraellip3d, "PIECE_BYTES", piece)
     s = sg.read(PARTICLES, contacts=CONTACTS, walls=BOUNDARY)
     np.testing.assert_array_equal(s.x, snap.x)
-    np.testing.assert_array_equal(s.cforce, snap.cforce)
+    np.testing.assert_array_equal(s.contact_force, snap.contact_force)

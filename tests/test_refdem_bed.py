@@ -200,4 +200,4 @@ def test_cli_restart_continues_the_run(tmp_path):
     assert r.returncode == 0, r.stderr
     b, c = sg.read(tmp_path / "b" / "final.h5"), sg.read(tmp_path / "c" / "final.h5")
     np.testing.assert_array_equal(b.x, c.x)
-    np.testing.assert_array_equal(b.cforce, c.cforce)
+    np.testing.assert_array_equal(b.contact_force, c.contact_force)

@@ -165,7 +165,7 @@ def test_deposited_ellipsoid_beds_are_at_rest_with_symmetric_bagi_stress(bed):
     assert result.at_rest
     assert snap.semi[:, 2].min() < snap.semi[:, 0].max() * 0.7      # really elongated
     weight = snap.mass.sum() * 9.81
-    assert snap.wforce[:, 2].sum() == pytest.approx(weight, rel=1e-3)
+    assert snap.wall_force[:, 2].sum() == pytest.approx(weight, rel=1e-3)
     table = sg.compare(snap)
     bagi, weber = table.loc["bagi", "rai"], table.loc["weber", "rai"]
     assert bagi < 3e-3

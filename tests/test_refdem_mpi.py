@@ -204,7 +204,7 @@ def test_patch_test_of_the_paper(tmp_path):
         for snap in frames:
             b = (snap.x[:, 0] >= mid).astype(int) + 2 * (snap.x[:, 1] >= mid)
             blocks.append(b)
-            bi, bj = b[snap.ci], b[snap.cj]
+            bi, bj = b[snap.contact_i], b[snap.contact_j]
             diagonal += int(np.count_nonzero(bi + bj == 3))      # blocks 0-3 or 1-2
     blocks = np.array(blocks)
     assert (blocks[1:] != blocks[:-1]).sum() > 10

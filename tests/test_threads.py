@@ -47,8 +47,8 @@ def _sides(snap, grid, parts=None, owned=None):
     x = _positions(snap, grid)
     owned = np.ones(snap.n_particles, np.bool_) if owned is None else owned
     normal = snap.normal if snap.normal is not None else np.zeros((0, 3))
-    args = (pcell, owned, x, snap.ci, snap.cj, snap.cpoint, snap.cforce, normal,
-            snap.normal is not None, snap.wi, snap.wpoint, snap.wforce, np.array([1e-3, 0, 0]),
+    args = (pcell, owned, x, snap.contact_i, snap.contact_j, snap.contact_point, snap.contact_force, normal,
+            snap.normal is not None, snap.wall_i, snap.wall_point, snap.wall_force, np.array([1e-3, 0, 0]),
             snap.period, buf)
     if parts is None:
         K.accumulate_sides(*args)

@@ -85,21 +85,21 @@ def test_forces_equal_yade_body_forces(bed):
     flipped = sg.Snapshot(
         {"id": bed.ids, "x": bed.x[:, 0], "y": bed.x[:, 1], "z": bed.x[:, 2],
          "radius": bed.semi[:, 0], "mass": bed.mass},
-        {"i": bed.ids[bed.ci], "j": bed.ids[bed.cj], "cx": bed.cpoint[:, 0],
-         "cy": bed.cpoint[:, 1], "cz": bed.cpoint[:, 2], "fx": -bed.cforce[:, 0],
-         "fy": -bed.cforce[:, 1], "fz": -bed.cforce[:, 2]},
-        {"i": bed.ids[bed.wi], "wall": bed.wall_label, "cx": bed.wpoint[:, 0],
-         "cy": bed.wpoint[:, 1], "cz": bed.wpoint[:, 2], "fx": -bed.wforce[:, 0],
-         "fy": -bed.wforce[:, 1], "fz": -bed.wforce[:, 2]})
+        {"i": bed.ids[bed.contact_i], "j": bed.ids[bed.contact_j], "cx": bed.contact_point[:, 0],
+         "cy": bed.contact_point[:, 1], "cz": bed.contact_point[:, 2], "fx": -bed.contact_force[:, 0],
+         "fy": -bed.contact_force[:, 1], "fz": -bed.contact_force[:, 2]},
+        {"i": bed.ids[bed.wall_i], "wall": bed.wall_label, "cx": bed.wall_point[:, 0],
+         "cy": bed.wall_point[:, 1], "cz": bed.wall_point[:, 2], "fx": -bed.wall_force[:, 0],
+         "fy": -bed.wall_force[:, 1], "fz": -bed.wall_force[:, 2]})
     assert sg.self_checks(flipped)["max_unbalanced"] > 1.9
 
 
 def test_wall_forces_carry_the_weight(bed):
-    up = bed.wforce[:, 2].sum()
+    up = bed.wall_force[:, 2].sum()
     assert up == pytest.approx(bed.mass.sum() * 9.81, rel=1e-5)
-    assert np.all(bed.wforce[bed.wall_label == "floor", 2] > 0)   # the floor pushes up
-    assert np.all(bed.wforce[bed.wall_label == "xlo", 0] > 0)     # xlo pushes towards +x
-    assert np.all(bed.wforce[bed.wall_label == "xhi", 0] < 0)
+    assert np.all(bed.wall_force[bed.wall_label == "floor", 2] > 0)   # the floor pushes up
+    assert np.all(bed.wall_force[bed.wall_label == "xlo", 0] > 0)     # xlo pushes towards +x
+    assert np.all(bed.wall_force[bed.wall_label == "xhi", 0] < 0)
 
 
 def test_weber_equals_yade_getstress(bed):
@@ -114,7 +114,7 @@ def test_weber_equals_yade_getstress(bed):
     # (x1 = wall, id2 = sphere): + sum f_wall->p (x_wall - x_p)^T
     centre = {k: np.array(v) for k, v in BED_J["wall_centres"].items()}
     xw = np.array([centre[str(w)] for w in bed.wall_label])
-    extra = np.einsum("ki,kj->ij", bed.wforce, xw - bed.x[bed.wi]) / V
+    extra = np.einsum("ki,kj->ij", bed.wall_force, xw - bed.x[bed.wall_i]) / V
     yade_all = np.array(BED_J["getStress_all_interactions"])
     np.testing.assert_allclose(ours + extra, yade_all, rtol=0, atol=1e-5 * np.abs(yade_all).max())
 
@@ -133,7 +133,7 @@ def test_periodic_cell_and_celldist(peri):
     assert np.all(peri.x >= 0) and np.all(peri.x < CELL)                 # wrapped
     assert peri.n_contacts == PER_J["n_real_interactions"] and peri.n_wall_contacts == 0
     # contact points sit next to particle i (the image of j is reached by the minimum image)
-    d = np.linalg.norm(peri.cpoint - peri.x[peri.ci], axis=1) / peri.semi[peri.ci, 0]
+    d = np.linalg.norm(peri.contact_point - peri.x[peri.contact_i], axis=1) / peri.semi[peri.contact_i, 0]
     assert d.max() < 1.0 + 1e-3
     box = (np.zeros(3), CELL)
     ours = sg.stress(peri, "weber", region=box, volume=PER_J["volume"])
@@ -149,19 +149,19 @@ def test_wall_options_agree(bed):
     ids = sorted(BED_J["wall_ids"].values())
     for walls in (True, ids, {i: f"w{i}" for i in ids}):
         s = sg.read(BED_P, format="yade", contacts=BED_I, walls=walls)
-        np.testing.assert_array_equal(s.wforce, bed.wforce)
-        np.testing.assert_array_equal(s.ids[s.wi], bed.ids[bed.wi])
-        np.testing.assert_array_equal(s.cforce, bed.cforce)
+        np.testing.assert_array_equal(s.wall_force, bed.wall_force)
+        np.testing.assert_array_equal(s.ids[s.wall_i], bed.ids[bed.wall_i])
+        np.testing.assert_array_equal(s.contact_force, bed.contact_force)
     by_id = sg.read(BED_P, contacts=BED_I, walls=True).wall_label      # labels are body ids
     assert [BED_J["wall_ids"][n] for n in bed.wall_label] == list(by_id)
 
 
 def test_sphere_listed_as_wall_leaves_the_particles(bed):
-    k = int(bed.ids[bed.ci[0]])
+    k = int(bed.ids[bed.contact_i[0]])
     walls = {**{v: n for n, v in BED_J["wall_ids"].items()}, k: "fixed_sphere"}
     s = sg.read(BED_P, contacts=BED_I, walls=walls)
     assert s.n_particles == bed.n_particles - 1 and k not in s.ids
-    touching = np.sum((bed.ids[bed.ci] == k) | (bed.ids[bed.cj] == k))
+    touching = np.sum((bed.ids[bed.contact_i] == k) | (bed.ids[bed.contact_j] == k))
     assert s.n_contacts == bed.n_contacts - touching
     assert np.sum(s.wall_label == "fixed_sphere") == touching
     assert s.meta["source"]["wall_spheres"] == [k]
@@ -176,8 +176,8 @@ def test_positional_columns_and_rebuilt_contact_points(tmp_path, bed):
     p15.write_text("\n".join(" ".join(r[:15]) for r in rows) + "\n")
     for p in (p18, p15):
         s = sg.read(BED_P, format="yade", contacts=p, walls=BED_W)
-        np.testing.assert_array_equal(s.cforce, bed.cforce)
-        np.testing.assert_array_equal(s.cpoint, bed.cpoint)
+        np.testing.assert_array_equal(s.contact_force, bed.contact_force)
+        np.testing.assert_array_equal(s.contact_point, bed.contact_point)
     # without the contact point: rebuilt from normal and penetrationDepth (ScGeom's point)
     names = lines[0][1:].split()
     keep = [k for k, n in enumerate(names) if n not in ("cpx", "cpy", "cpz")]
@@ -186,8 +186,8 @@ def test_positional_columns_and_rebuilt_contact_points(tmp_path, bed):
                    "\n".join(" ".join(r[k] for k in keep) for r in rows) + "\n")
     s = sg.read(BED_P, format="yade", contacts=pnc, walls=BED_W)
     assert "rebuilt" in s.meta["source"]["contact_points"]
-    np.testing.assert_allclose(s.cpoint, bed.cpoint, rtol=0, atol=2e-7)     # %g positions
-    np.testing.assert_allclose(s.wpoint, bed.wpoint, rtol=0, atol=2e-7)
+    np.testing.assert_allclose(s.contact_point, bed.contact_point, rtol=0, atol=2e-7)     # %g positions
+    np.testing.assert_allclose(s.wall_point, bed.wall_point, rtol=0, atol=2e-7)
 
 
 def test_id_x_y_z_r_matid_with_density(tmp_path, bed):

@@ -82,17 +82,17 @@ def write_recorder(snap, folder, it=4000, ids=True, wall_lines=False):
     cells = vtk.vtkCellArray()
     forceN, absT = [], []
     for c in range(snap.n_contacts):
-        i, j = int(snap.ci[c]), int(snap.cj[c])
+        i, j = int(snap.contact_i[c]), int(snap.contact_j[c])
         a, b = sorted((i, j))                       # id1 < id2 in YADE's container
-        f_on_b = snap.cforce[c] if b == i else -snap.cforce[c]
+        f_on_b = snap.contact_force[c] if b == i else -snap.contact_force[c]
         n = (snap.x[b] - snap.x[a]) / np.linalg.norm(snap.x[b] - snap.x[a])
         cells.InsertNextCell(2, [N_WALLS + a, N_WALLS + b])
         forceN.append(f_on_b @ n)
         absT.append(np.abs(f_on_b - (f_on_b @ n) * n))
     if wall_lines:                                   # VTKRecorder(skipFacetIntr=False)
         for c in range(snap.n_wall_contacts):
-            cells.InsertNextCell(2, [0, N_WALLS + int(snap.wi[c])])
-            forceN.append(float(np.linalg.norm(snap.wforce[c])))
+            cells.InsertNextCell(2, [0, N_WALLS + int(snap.wall_i[c])])
+            forceN.append(float(np.linalg.norm(snap.wall_force[c])))
             absT.append(np.zeros(3))
     poly.SetLines(cells)
     _add(poly.GetCellData(), "forceN", np.array(forceN))
@@ -125,20 +125,20 @@ def write_exporter(snap, folder, n=1, floor_id=0):
     (folder / f"run-spheres-{n:08d}.vtk").write_text("\n".join(out) + "\n")
     rows = []                                        # (pos1, pos2 image, Fn, Fs, cp) per line
     for c in range(snap.n_contacts):
-        i, j = int(snap.ci[c]), int(snap.cj[c])
+        i, j = int(snap.contact_i[c]), int(snap.contact_j[c])
         a, b = sorted((i, j))
-        f_on_b = snap.cforce[c] if b == i else -snap.cforce[c]
+        f_on_b = snap.contact_force[c] if b == i else -snap.contact_force[c]
         d = snap.min_image((x[b] - x[a])[None])[0]
         nrm = d / np.linalg.norm(d)
         fn = (f_on_b @ nrm) * nrm
-        cp = x[a] + snap.min_image((snap.cpoint[c] - x[a])[None])[0]
+        cp = x[a] + snap.min_image((snap.contact_point[c] - x[a])[None])[0]
         rows.append((x[a], x[a] + d, fn, f_on_b - fn, cp))
     floor = np.array([x[:, 0].mean(), -1e-3, x[:, 2].mean()])
     for c in range(snap.n_wall_contacts):
-        p = int(snap.wi[c])
-        f = snap.wforce[c]                            # on the sphere (id2)
+        p = int(snap.wall_i[c])
+        f = snap.wall_force[c]                            # on the sphere (id2)
         fn = np.array([0.0, f[1], 0.0])
-        cp = x[p] + snap.min_image((snap.wpoint[c] - x[p])[None])[0]
+        cp = x[p] + snap.min_image((snap.wall_point[c] - x[p])[None])[0]
         rows.append((floor, x[p], fn, f - fn, cp))
     m = len(rows)
     out = ["# vtk DataFile Version 3.0.", "comment", "ASCII", "", "DATASET POLYDATA",
@@ -154,10 +154,10 @@ def write_exporter(snap, folder, n=1, floor_id=0):
 
 def _normal_part(snap):
     """V sigma_Weber of the normal parts of the pair forces."""
-    n = snap.x[snap.cj] - snap.x[snap.ci]
+    n = snap.x[snap.contact_j] - snap.x[snap.contact_i]
     n /= np.linalg.norm(n, axis=1)[:, None]
-    fn = np.sum(snap.cforce * n, axis=1)[:, None] * n
-    return np.einsum("ca,cb->ab", fn, snap.x[snap.cj] - snap.x[snap.ci])
+    fn = np.sum(snap.contact_force * n, axis=1)[:, None] * n
+    return np.einsum("ca,cb->ab", fn, snap.x[snap.contact_j] - snap.x[snap.contact_i])
 
 
 def test_recorder_files_give_the_normal_force_stress(bed, tmp_path):
@@ -221,7 +221,7 @@ def test_exporter_files_of_a_periodic_bed_give_every_formula(peer, tmp_path):
     assert snap.n_particles == peer.n_particles
     assert snap.n_contacts == peer.n_contacts
     assert snap.n_wall_contacts == peer.n_wall_contacts
-    crossing = np.any(np.abs(peer.x[peer.cj] - peer.x[peer.ci])[:, [0, 2]] > L[[0, 2]] / 2,
+    crossing = np.any(np.abs(peer.x[peer.contact_j] - peer.x[peer.contact_i])[:, [0, 2]] > L[[0, 2]] / 2,
                       axis=1)
     assert crossing.sum() > 30
     same_stresses(snap, peer, 1e-4)

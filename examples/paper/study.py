@@ -357,7 +357,7 @@ def wall_share(snap):
     weight = float(np.sum(snap.mass)) * np.linalg.norm(g)
     up = -g / np.linalg.norm(g)
     side = np.array([label != "z-" for label in snap.wall_label.tolist()], bool)
-    return float(np.sum(snap.wforce[side] @ up) / weight)
+    return float(np.sum(snap.wall_force[side] @ up) / weight)
 
 
 def bed_measures(name, shape=DOME_GRID):
@@ -371,9 +371,9 @@ def bed_measures(name, shape=DOME_GRID):
     over = float("nan")
     if snap.overlap is not None and len(snap.overlap):
         over = float(np.max(snap.overlap) / np.min(snap.semi))
-    elif snap.rot is None and len(snap.ci):              # spheres: from the positions
-        gap = np.linalg.norm(snap.x[snap.ci] - snap.x[snap.cj], axis=1)
-        over = float(np.max(snap.semi[snap.ci, 0] + snap.semi[snap.cj, 0] - gap) /
+    elif snap.rot is None and len(snap.contact_i):              # spheres: from the positions
+        gap = np.linalg.norm(snap.x[snap.contact_i] - snap.x[snap.contact_j], axis=1)
+        over = float(np.max(snap.semi[snap.contact_i, 0] + snap.semi[snap.contact_j, 0] - gap) /
                      np.min(snap.semi))
     sim_s, wall_s = run_times(name)
     return {"case": name, "particles": snap.n_particles, "status": status(name),

@@ -58,17 +58,17 @@ def block_rows() -> int:
 
 
 class Block(NamedTuple):
-    """Block ``index`` of a frame's contacts: particle rows ``ci``, ``cj``, contact points,
-    forces and normals (``None`` when the frame has none)."""
+    """Block ``index`` of a frame's contacts: particle rows ``contact_i``, ``contact_j``,
+    contact points, forces and normals (``None`` when the frame has none)."""
     index: int
-    ci: np.ndarray
-    cj: np.ndarray
-    cpoint: np.ndarray
-    cforce: np.ndarray
+    contact_i: np.ndarray
+    contact_j: np.ndarray
+    contact_point: np.ndarray
+    contact_force: np.ndarray
     normal: np.ndarray | None
 
     def __len__(self):
-        return int(self.ci.shape[0])
+        return int(self.contact_i.shape[0])
 
 
 def n_blocks(n_contacts: int, rows: int | None = None) -> int:
@@ -97,7 +97,8 @@ def snapshot_blocks(snap, wanted=None, rows=None):
     for b in (range(nb) if wanted is None else wanted):
         a = b * rows
         sl = slice(a, a + rows)
-        yield Block(b, snap.ci[sl], snap.cj[sl], snap.cpoint[sl], snap.cforce[sl],
+        yield Block(b, snap.contact_i[sl], snap.contact_j[sl], snap.contact_point[sl],
+                    snap.contact_force[sl],
                     None if snap.normal is None else snap.normal[sl])
 
 
@@ -116,8 +117,9 @@ def rebatch(chunks, wanted=None, rows=None):
             use = min(rows - filled, m - at)
             if wanted is None or index in wanted:
                 sl = slice(at, at + use)
-                piece = Block(index, chunk.ci[sl], chunk.cj[sl], chunk.cpoint[sl],
-                              chunk.cforce[sl], None if chunk.normal is None else chunk.normal[sl])
+                piece = Block(index, chunk.contact_i[sl], chunk.contact_j[sl],
+                              chunk.contact_point[sl], chunk.contact_force[sl],
+                              None if chunk.normal is None else chunk.normal[sl])
                 yield index, piece, filled + use == rows
             at += use
             filled += use

@@ -15,8 +15,8 @@ from .snapshot import Snapshot
 from .stream import FrameStream
 from .sums import partial_sums, sides
 
-__all__ = ["stress", "kinetic_stress", "grid_stress", "compare", "sweep", "default_region", "region_counts",
-           "particle_stress", "series"]
+__all__ = ["stress", "kinetic_stress", "grid_stress", "compare", "sweep", "default_region",
+           "region_counts", "particle_stress", "series"]
 
 
 def default_region(snap) -> Box:
@@ -219,9 +219,9 @@ def particle_stress(snap) -> np.ndarray:
     buf = np.zeros((n, K.WIDTH))
     cells = np.arange(n, dtype=np.int64)
     normal = snap.normal if snap.normal is not None else np.zeros((0, 3))
-    sides(cells, np.ones(n, np.bool_), snap.x, snap.ci, snap.cj, snap.cpoint, snap.cforce,
-          normal, snap.normal is not None, snap.wi, snap.wpoint, snap.wforce, np.zeros(3),
-          snap.period, buf)
+    sides(cells, np.ones(n, np.bool_), snap.x, snap.contact_i, snap.contact_j, snap.contact_point,
+          snap.contact_force, normal, snap.normal is not None, snap.wall_i, snap.wall_point,
+          snap.wall_force, np.zeros(3), snap.period, buf)
     return K.combine(buf, K.BAGI, np.ascontiguousarray(snap.volume_p))
 
 

@@ -54,19 +54,22 @@ def self_checks(snap, rest_speed=1e-4, rest_force=1e-3) -> dict:
            "rms_speed": float(np.sqrt(np.mean(np.sum(snap.v ** 2, axis=1))))
            if snap.n_particles else 0.0,
            "particles_without_contacts": int(np.sum(count == 0))}
-    if snap.a_data is not None:
-        res = F + snap.mass[:, None] * (snap.gravity - snap.a_data)
+    if snap.data_acceleration is not None:
+        res = F + snap.mass[:, None] * (snap.gravity - snap.data_acceleration)
         out["residual"] = float((np.linalg.norm(res, axis=1) / scale).max())
     if snap.n_contacts:
-        branch = np.linalg.norm(snap.min_image(snap.x[snap.cj] - snap.x[snap.ci]), axis=1)
+        branch = np.linalg.norm(snap.min_image(snap.x[snap.contact_j] - snap.x[snap.contact_i]),
+                                axis=1)
         rb = snap.bounding_radius
-        ratio = branch / (rb[snap.ci] + rb[snap.cj])
+        ratio = branch / (rb[snap.contact_i] + rb[snap.contact_j])
         out["branch_over_radii_max"] = float(ratio.max())
         out["separated_pairs"] = int(np.sum(ratio > 1.0 + 1e-9))
         if snap.is_sphere:
             d = np.concatenate([
-                np.linalg.norm(snap.min_image(snap.cpoint - snap.x[snap.ci]), axis=1) / rb[snap.ci],
-                np.linalg.norm(snap.min_image(snap.cpoint - snap.x[snap.cj]), axis=1) / rb[snap.cj]])
+                np.linalg.norm(snap.min_image(snap.contact_point - snap.x[snap.contact_i]),
+                               axis=1) / rb[snap.contact_i],
+                np.linalg.norm(snap.min_image(snap.contact_point - snap.x[snap.contact_j]),
+                               axis=1) / rb[snap.contact_j]])
             out["contact_point_over_radius"] = [float(d.min()), float(d.max())]
     from .units import units_hint
 

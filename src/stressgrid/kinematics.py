@@ -29,7 +29,8 @@ def add_forces(leaf, block, x, period):
     """Add a piece of a block's contacts into its per-particle sums (in row order, so pieces
     give bitwise the sums of the whole block)."""
     F, tau, count = leaf
-    _kernels.force_torque_into(F, tau, count, block.ci, block.cj, block.cpoint, block.cforce,
+    _kernels.force_torque_into(F, tau, count, block.contact_i, block.contact_j,
+                               block.contact_point, block.contact_force,
                                _EMPTY_I, _EMPTY_V, _EMPTY_V, x, period)
 
 
@@ -40,8 +41,8 @@ def finish_force_sums(total, snap):
     if total is None:
         total = [np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n, np.int64)]
     F, tau, count = total
-    _kernels.force_torque_into(F, tau, count, _EMPTY_I, _EMPTY_I, _EMPTY_V, _EMPTY_V, snap.wi,
-                               snap.wpoint, snap.wforce, snap.x, snap.period)
+    _kernels.force_torque_into(F, tau, count, _EMPTY_I, _EMPTY_I, _EMPTY_V, _EMPTY_V, snap.wall_i,
+                               snap.wall_point, snap.wall_force, snap.x, snap.period)
     return F, tau, count
 
 
@@ -83,15 +84,16 @@ def kinematics(snap, mode: str = "auto"):
 
 def _kinematics(snap, mode):
     if mode == "data":
-        missing = [n for n, arr in (("ax ay az", snap.a_data), ("dwx dwy dwz", snap.dw_data))
+        missing = [n for n, arr in (("ax ay az", snap.data_acceleration),
+                                    ("dwx dwy dwz", snap.data_angular_acceleration))
                    if arr is None]
         if missing:
             raise InputError(
                 f"kinematics='data': the particle table has no {' and no '.join(missing)} "
                 f"columns (use kinematics='derived' or 'auto')")
     src = {}
-    a = snap.a_data if mode != "derived" else None
-    dw = snap.dw_data if mode != "derived" else None
+    a = snap.data_acceleration if mode != "derived" else None
+    dw = snap.data_angular_acceleration if mode != "derived" else None
     if a is None or dw is None:
         _check_walls_known(snap)
         F, tau, _ = contact_sums(snap)
@@ -104,6 +106,6 @@ def _kinematics(snap, mode):
             else:
                 dw = _kernels.angular_acceleration(np.ascontiguousarray(snap.inertia), tau,
                                                    snap.w)
-    src["acceleration"] = "data" if (a is snap.a_data) else "derived"
-    src["angular_acceleration"] = "data" if (dw is snap.dw_data) else "derived"
+    src["acceleration"] = "data" if (a is snap.data_acceleration) else "derived"
+    src["angular_acceleration"] = "data" if (dw is snap.data_angular_acceleration) else "derived"
     return a, dw, src

@@ -129,6 +129,13 @@ def _freeze(*arrays):
             a.flags.writeable = False
 
 
+#: the attribute names of earlier releases, and their new names
+RENAMED = {"ci": "contact_i", "cj": "contact_j", "cpoint": "contact_point",
+           "cforce": "contact_force", "wi": "wall_i", "wpoint": "wall_point",
+           "wforce": "wall_force", "a_data": "data_acceleration",
+           "dw_data": "data_angular_acceleration"}
+
+
 class Snapshot:
     """One frame: particles, particle–particle contacts, wall contacts and metadata
     (docs/formats.md#canonical-columns).
@@ -151,6 +158,29 @@ class Snapshot:
         ``units``, ``source``, ``walls`` (True when the system has walls, whether or not their
         contacts are given), and anything else.
 
+    Attributes
+    ----------
+    ids, x, v, w, mass : arrays
+        Per particle, in row order: id, centroid (m), velocity (m/s), angular velocity (rad/s),
+        mass (kg).
+    semi, rot : arrays
+        Semi-axes (n, 3) (spheres: the radius three times) and body-to-global rotation matrices
+        (n, 3, 3), or None for spheres.
+    data_acceleration, data_angular_acceleration : arrays or None
+        The accelerations the data gave (``ax ay az``, ``dwx dwy dwz``), or None.
+    contact_i, contact_j : int arrays
+        Per contact, the particle rows of i and j.
+    contact_point, contact_force : (n_contacts, 3) arrays
+        The contact point (m) and the force on i from j (N).
+    overlap, normal : arrays or None
+        As given.
+    wall_i, wall_label, wall_point, wall_force : arrays
+        Per wall contact: the particle row, the wall's label, the contact point, the force on
+        the particle from the wall.
+
+    The names of earlier releases (``ci``, ``cj``, ``cpoint``, ``cforce``, ``wi``, ``wpoint``,
+    ``wforce``, ``a_data``, ``dw_data``) still work, with a DeprecationWarning, for one release.
+
     Examples
     --------
     >>> import stressgrid as sg
@@ -163,6 +193,17 @@ class Snapshot:
     (2, 1)
     """
 
+    def __getattr__(self, name):
+        """The names of earlier releases (:data:`RENAMED`), with a DeprecationWarning."""
+        new = RENAMED.get(name)
+        if new is None:
+            raise AttributeError(f"'Snapshot' object has no attribute {name!r}")
+        import warnings
+
+        warnings.warn(f"Snapshot.{name} is deprecated; use Snapshot.{new}", DeprecationWarning,
+                      stacklevel=2)
+        return getattr(self, new)
+
     def __init__(self, particles, contacts=None, wall_contacts=None, gravity=(0.0, 0.0, -9.81),
                  **meta):
         g = np.asarray(gravity, dtype=np.float64)
@@ -174,9 +215,10 @@ class Snapshot:
         self._read_walls(_as_columns(wall_contacts, "wall_contacts"), wall_contacts is not None)
         self._read_meta(meta)
         self._check_contact_points()
-        _freeze(self.gravity, self.ids, self.x, self.v, self.w, self.a_data, self.dw_data,
-                self.mass, self.semi, self.rot, self.ci, self.cj, self.cpoint, self.cforce,
-                self.overlap, self.normal, self.wi, self.wall_label, self.wpoint, self.wforce)
+        _freeze(self.gravity, self.ids, self.x, self.v, self.w, self.data_acceleration,
+                self.data_angular_acceleration, self.mass, self.semi, self.rot, self.contact_i,
+                self.contact_j, self.contact_point, self.contact_force, self.overlap, self.normal,
+                self.wall_i, self.wall_label, self.wall_point, self.wall_force)
         self._cache = {}
 
     def with_contacts(self, contacts=None, keep_walls=False):
@@ -190,7 +232,8 @@ class Snapshot:
         if not keep_walls:
             new._read_walls({}, False)
         new._check_contact_points()
-        _freeze(new.ci, new.cj, new.cpoint, new.cforce, new.overlap, new.normal)
+        _freeze(new.contact_i, new.contact_j, new.contact_point, new.contact_force, new.overlap,
+                new.normal)
         new._cache = {}
         return new
 
@@ -218,8 +261,8 @@ class Snapshot:
         self.x = _vec(cols, ("x", "y", "z"), what, ids)
         self.v = _vec(cols, ("vx", "vy", "vz"), what, ids, default=0.0, n=n)
         self.w = _vec(cols, ("wx", "wy", "wz"), what, ids, default=0.0, n=n)
-        self.a_data = _vec(cols, ("ax", "ay", "az"), what, ids)
-        self.dw_data = _vec(cols, ("dwx", "dwy", "dwz"), what, ids)
+        self.data_acceleration = _vec(cols, ("ax", "ay", "az"), what, ids)
+        self.data_angular_acceleration = _vec(cols, ("dwx", "dwy", "dwz"), what, ids)
         self.has_velocity = "vx" in cols
         self.has_angular_velocity = "wx" in cols
         if "a" in cols or "b" in cols or "c" in cols:
@@ -300,8 +343,8 @@ class Snapshot:
     def _read_contacts(self, cols):
         what = "contacts"
         if not cols:
-            self.ci = self.cj = np.zeros(0, np.int64)
-            self.cpoint = self.cforce = np.zeros((0, 3))
+            self.contact_i = self.contact_j = np.zeros(0, np.int64)
+            self.contact_point = self.contact_force = np.zeros((0, 3))
             self.overlap = None
             self.normal = None
             return
@@ -318,10 +361,10 @@ class Snapshot:
             r = int(same[0])
             raise InputError(f"{what}: row {r} is a contact of particle {int(i_ids[r])} "
                              f"with itself (i == j)")
-        self.ci = self.rows_of(i_ids, what, "i")
-        self.cj = self.rows_of(j_ids, what, "j")
-        self.cpoint = _vec(cols, ("cx", "cy", "cz"), what)
-        self.cforce = _vec(cols, ("fx", "fy", "fz"), what)
+        self.contact_i = self.rows_of(i_ids, what, "i")
+        self.contact_j = self.rows_of(j_ids, what, "j")
+        self.contact_point = _vec(cols, ("cx", "cy", "cz"), what)
+        self.contact_force = _vec(cols, ("fx", "fy", "fz"), what)
         self.overlap = _float_col(cols, "overlap", what) if "overlap" in cols else None
         self.normal = _vec(cols, ("nx", "ny", "nz"), what)
 
@@ -329,19 +372,19 @@ class Snapshot:
         what = "wall_contacts"
         self.has_wall_contacts = given
         if not cols:
-            self.wi = np.zeros(0, np.int64)
+            self.wall_i = np.zeros(0, np.int64)
             self.wall_label = np.zeros(0, dtype=object)
-            self.wpoint = self.wforce = np.zeros((0, 3))
+            self.wall_point = self.wall_force = np.zeros((0, 3))
             return
         for k in ("i", "cx", "cy", "cz", "fx", "fy", "fz"):
             if k not in cols:
                 raise InputError(
                     f"{what}: missing column '{k}' (expected i, wall, cx, cy, cz, fx, fy, fz)")
-        self.wi = self.rows_of(_int_col(cols, "i", what), what, "i")
-        n = len(self.wi)
+        self.wall_i = self.rows_of(_int_col(cols, "i", what), what, "i")
+        n = len(self.wall_i)
         self.wall_label = np.asarray(cols["wall"]) if "wall" in cols else np.zeros(n, np.int64)
-        self.wpoint = _vec(cols, ("cx", "cy", "cz"), what)
-        self.wforce = _vec(cols, ("fx", "fy", "fz"), what)
+        self.wall_point = _vec(cols, ("cx", "cy", "cz"), what)
+        self.wall_force = _vec(cols, ("fx", "fy", "fz"), what)
 
     def _read_meta(self, meta):
         meta = dict(meta)
@@ -380,26 +423,26 @@ class Snapshot:
         rb = np.ascontiguousarray(self.bounding_radius)
         limit = CONTACT_DISTANCE_LIMIT
         x = np.ascontiguousarray(self.x)
-        for rows, side in ((self.ci, "i"), (self.cj, "j")):
+        for rows, side in ((self.contact_i, "i"), (self.contact_j, "j")):
             if not len(rows):
                 continue
-            r, far = farthest_contact_point(rows, np.ascontiguousarray(self.cpoint), x, rb,
+            r, far = farthest_contact_point(rows, np.ascontiguousarray(self.contact_point), x, rb,
                                             self.period, limit)
             if r >= 0:
                 pid = self.ids[rows[r]]
                 raise InputError(
-                    f"contacts: row {r} (i={int(self.ids[self.ci[r]])}, "
-                    f"j={int(self.ids[self.cj[r]])}): the contact point is {far:.3g} radii from "
-                    f"particle {int(pid)} (at most {limit} expected; are cx, cy, cz the contact "
-                    f"point in global coordinates?)")
-        if len(self.wi):
-            r, far = farthest_contact_point(self.wi, np.ascontiguousarray(self.wpoint), x, rb,
-                                            self.period, limit)
+                    f"contacts: row {r} (i={int(self.ids[self.contact_i[r]])}, "
+                    f"j={int(self.ids[self.contact_j[r]])}): the contact point is {far:.3g} "
+                    f"radii from particle {int(pid)} (at most {limit} expected; are cx, cy, cz "
+                    f"the contact point in global coordinates?)")
+        if len(self.wall_i):
+            r, far = farthest_contact_point(self.wall_i, np.ascontiguousarray(self.wall_point), x,
+                                            rb, self.period, limit)
             if r >= 0:
                 raise InputError(
-                    f"wall_contacts: row {r} (i={int(self.ids[self.wi[r]])}): the contact point "
-                    f"is {far:.3g} radii from the particle (at most {limit} expected; are cx, "
-                    f"cy, cz the contact point in global coordinates?)")
+                    f"wall_contacts: row {r} (i={int(self.ids[self.wall_i[r]])}): the contact "
+                    f"point is {far:.3g} radii from the particle (at most {limit} expected; "
+                    f"are cx, cy, cz the contact point in global coordinates?)")
 
     # ------------------------------------------------------------------ properties
     @property
@@ -408,11 +451,11 @@ class Snapshot:
 
     @property
     def n_contacts(self) -> int:
-        return len(self.ci)
+        return len(self.contact_i)
 
     @property
     def n_wall_contacts(self) -> int:
-        return len(self.wi)
+        return len(self.wall_i)
 
     @functools.cached_property
     def bounding_radius(self) -> np.ndarray:
@@ -486,12 +529,12 @@ class Snapshot:
             d["v" + name] = self.v[:, k]
         for k, name in enumerate("xyz"):
             d["w" + name] = self.w[:, k]
-        if self.a_data is not None:
+        if self.data_acceleration is not None:
             for k, name in enumerate("xyz"):
-                d["a" + name] = self.a_data[:, k]
-        if self.dw_data is not None:
+                d["a" + name] = self.data_acceleration[:, k]
+        if self.data_angular_acceleration is not None:
             for k, name in enumerate("xyz"):
-                d["dw" + name] = self.dw_data[:, k]
+                d["dw" + name] = self.data_angular_acceleration[:, k]
         d["mass"] = self.mass
         if self.is_sphere:
             d["radius"] = self.semi[:, 0]
@@ -505,11 +548,11 @@ class Snapshot:
 
     @property
     def contacts(self) -> pd.DataFrame:
-        d = {"i": self.ids[self.ci], "j": self.ids[self.cj]}
+        d = {"i": self.ids[self.contact_i], "j": self.ids[self.contact_j]}
         for k, name in enumerate("xyz"):
-            d["c" + name] = self.cpoint[:, k]
+            d["c" + name] = self.contact_point[:, k]
         for k, name in enumerate("xyz"):
-            d["f" + name] = self.cforce[:, k]
+            d["f" + name] = self.contact_force[:, k]
         if self.overlap is not None:
             d["overlap"] = self.overlap
         if self.normal is not None:
@@ -519,11 +562,11 @@ class Snapshot:
 
     @property
     def wall_contacts(self) -> pd.DataFrame:
-        d = {"i": self.ids[self.wi], "wall": self.wall_label}
+        d = {"i": self.ids[self.wall_i], "wall": self.wall_label}
         for k, name in enumerate("xyz"):
-            d["c" + name] = self.wpoint[:, k]
+            d["c" + name] = self.wall_point[:, k]
         for k, name in enumerate("xyz"):
-            d["f" + name] = self.wforce[:, k]
+            d["f" + name] = self.wall_force[:, k]
         return pd.DataFrame(d)
 
     def __repr__(self):

@@ -87,8 +87,9 @@ def _reorder(block, snap):
     every path makes the same."""
     _, rank = _morton(snap)
     use_normal = block.normal is not None
-    ci, cj, cp, cf, nn = K.spatial_contacts(rank, block.ci, block.cj, block.cpoint,
-                                            block.cforce,
+    ci, cj, cp, cf, nn = K.spatial_contacts(rank, block.contact_i, block.contact_j,
+                                            block.contact_point,
+                                            block.contact_force,
                                             block.normal if use_normal else _EMPTY_V,
                                             use_normal)
     return Block(block.index, ci, cj, cp, cf, nn if use_normal else None)
@@ -106,7 +107,7 @@ def _prepared_pieces(pieces, snap):
             pending.append(piece)
             have += len(piece)
         if decided is None and (have >= SORT_MIN_ROWS or done):
-            head = (np.concatenate([p.ci for p in pending])[:SORT_MIN_ROWS] if pending
+            head = (np.concatenate([p.contact_i for p in pending])[:SORT_MIN_ROWS] if pending
                     else _EMPTY_I)
             decided = _reorder_wanted(snap, head)
         if decided is False:
@@ -126,7 +127,7 @@ def _whole_blocks(snap):
     def make():
         out = []
         for b in snapshot_blocks(snap):
-            if _reorder_wanted(snap, b.ci[:SORT_MIN_ROWS]):
+            if _reorder_wanted(snap, b.contact_i[:SORT_MIN_ROWS]):
                 out.append((b.index, True, _reorder(b, snap), b, True))
             else:
                 out.append((b.index, False, b, b, True))
@@ -182,7 +183,8 @@ def _contact_pass(prepared, snap, sinks, need_sides, need_forces, comm=None):
                 use_normal = block.normal is not None
                 for (space, ps), leaf in zip(sinks, leaves[0]):
                     pcell, owned, x = space.arrays(reordered)
-                    sides(pcell, owned, x, block.ci, block.cj, block.cpoint, block.cforce,
+                    sides(pcell, owned, x, block.contact_i, block.contact_j, block.contact_point,
+                          block.contact_force,
                           block.normal if use_normal else _EMPTY_V, use_normal, _EMPTY_I,
                           _EMPTY_V, _EMPTY_V, ps.origin, snap.period, leaf)
             if original is not None and need_forces:
@@ -218,7 +220,7 @@ def _contact_pass(prepared, snap, sinks, need_sides, need_forces, comm=None):
                 ps.buffer = total[0]
             pcell, owned, x = space.plain
             sides(pcell, owned, x, _EMPTY_I, _EMPTY_I, _EMPTY_V, _EMPTY_V, _EMPTY_V, False,
-                  snap.wi, snap.wpoint, snap.wforce, ps.origin, snap.period, ps.buffer)
+                  snap.wall_i, snap.wall_point, snap.wall_force, ps.origin, snap.period, ps.buffer)
     if need_forces:
         return finish_force_sums(force_total, snap)
     return None

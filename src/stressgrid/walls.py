@@ -86,9 +86,9 @@ def infer_walls(snap, planes=None, box=None, faces=("xlo", "xhi", "ylo", "yhi", 
     plist = _planes(planes) if planes is not None else box_planes(*box, faces=faces)
     F, _, _ = contact_sums(_without_walls(snap))
     m = snap.mass[:, None]
-    if snap.a_data is not None:
+    if snap.data_acceleration is not None:
         source = "total force (m a) from the dump"
-        ma = m * snap.a_data
+        ma = m * snap.data_acceleration
     else:
         source = "rest assumed (a = 0): the dump has no total force or acceleration"
         ma = np.zeros_like(F)

@@ -172,7 +172,8 @@ def contact_stream(reader, k, snap, rows, contacts_of, split=True):
             row0 = b * size
             count = min(size, head.n - row0)
             part = validated(head.rows(offsets[b], offsets[b + 1], row0, count), row0)
-            yield Block(b, part.ci, part.cj, part.cpoint, part.cforce, part.normal)
+            yield Block(b, part.contact_i, part.contact_j, part.contact_point, part.contact_force,
+                        part.normal)
 
     n = 0
     if reader.pairs is not None:

@@ -116,10 +116,10 @@ def _force_lines(start, end, force):
 def contacts_to_polydata(snap):
     """Particle–particle contacts as lines from centroid i to centroid j (minimum image), with
     the force on i, its magnitude and its normal part as cell data."""
-    xi = snap.x[snap.ci]
-    poly = _force_lines(xi, xi + snap.min_image(snap.x[snap.cj] - xi), snap.cforce)
-    poly.cell_data["i"] = snap.ids[snap.ci]
-    poly.cell_data["j"] = snap.ids[snap.cj]
+    xi = snap.x[snap.contact_i]
+    poly = _force_lines(xi, xi + snap.min_image(snap.x[snap.contact_j] - xi), snap.contact_force)
+    poly.cell_data["i"] = snap.ids[snap.contact_i]
+    poly.cell_data["j"] = snap.ids[snap.contact_j]
     return poly
 
 
@@ -128,9 +128,9 @@ def wall_contacts_to_polydata(snap):
     on the particle (``force``, ``force_magnitude``; ``normal_force`` along the line, > 0
     compressive), the particle id and the wall (an integer code; ``wall_names`` in the field
     data gives each code's label)."""
-    xi = snap.x[snap.wi]
-    poly = _force_lines(xi, xi + snap.min_image(snap.wpoint - xi), snap.wforce)
-    poly.cell_data["i"] = snap.ids[snap.wi]
+    xi = snap.x[snap.wall_i]
+    poly = _force_lines(xi, xi + snap.min_image(snap.wall_point - xi), snap.wall_force)
+    poly.cell_data["i"] = snap.ids[snap.wall_i]
     labels = [str(v) for v in np.asarray(snap.wall_label, dtype=object)]
     names = sorted(set(labels), key=lambda v: (len(v), v))
     code = {name: k for k, name in enumerate(names)}
