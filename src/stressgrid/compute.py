@@ -182,6 +182,12 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
         (one read of a stream): each field's ``whole`` attribute, a (3, 3) array. The additive
         formulas give the volume-weighted mean of the cells (``field.total()``) to round-off.
 
+    Returns
+    -------
+    StressField, or dict of name -> StressField
+        One formula gives one field, several give a dict. Stresses are in Pa, force index
+        first, tension positive.
+
     Examples
     --------
     >>> import stressgrid as sg
@@ -211,7 +217,7 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
 
 
 def particle_stress(snap) -> np.ndarray:
-    """Bagi's stress of each particle, ``(n, 3, 3)``: ``(1/V_p) sum_c f ⊗ (x^c - x_p)`` over the
+    """Bagi's stress of each particle, ``(n, 3, 3)`` in Pa (tension positive): ``(1/V_p) sum_c f ⊗ (x^c - x_p)`` over the
     particle's contacts (walls included), ``V_p`` its own volume. The volume-weighted sum over
     the particles of a region is ``V`` times the region's Bagi stress
     (docs/formulas.md, Ownership)."""
@@ -235,6 +241,9 @@ def region_counts(sums) -> dict:
 def compare(snap, formulas="all", region=None, volume=None, origin=(0.0, 0.0, 0.0),
             kinematics="auto", comm=None):
     """One table: formula × the 9 components, RAI and the axis-independent asymmetry (fractions).
+
+    The components ``s_xx`` .. ``s_zz`` are in Pa (force index first, tension positive), RAI
+    and the asymmetry are fractions.
 
     Examples
     --------
@@ -289,7 +298,7 @@ def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0,
     volume-weighted sum of the cells and the stress of the whole region (zero to round-off for
     the additive formulas; Weber and Nicot differ).
 
-    Returns a tidy DataFrame, one row per (shape, probe).
+    Returns a tidy DataFrame, one row per (shape, probe), stresses in Pa (tension positive).
     """
     base = _check_snapshot(snap)
     name = one_formula(formula)

@@ -21,10 +21,10 @@ class StressField:
     grid : Grid
     formula : str
     sigma : (nx, ny, nz, 3, 3) array
-        Stress per cell, force index first, tension positive (docs/formulas.md#conventions). Empty
-        cells hold zeros.
+        Stress per cell in Pa, force index first, tension positive
+        (docs/formulas.md#conventions). Empty cells hold zeros.
     volume : float
-        Volume of one cell.
+        Volume of one cell (m^3).
     count : (nx, ny, nz) int array
         Particles whose centroid is in the cell.
     solid_fraction : (nx, ny, nz) array

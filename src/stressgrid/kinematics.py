@@ -70,8 +70,8 @@ def _check_walls_known(snap):
 
 
 def kinematics(snap, mode: str = "auto"):
-    """Return ``(a, dw, source)``: accelerations (n, 3), angular accelerations (n, 3) and a dict
-    saying where each came from ("data" or "derived").
+    """Return ``(a, dw, source)``: accelerations (n, 3) in m/s^2, angular accelerations (n, 3)
+    in rad/s^2, and a dict saying where each came from ("data" or "derived").
 
     ``derived`` uses ``m a = sum f + m g`` and ``I dw = tau - w x (I w)``; a particle with no
     contacts then falls at ``a = g``. ``auto`` takes each quantity from the data when its columns
