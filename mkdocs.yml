@@ -7,6 +7,7 @@ theme:
   name: mkdocs
 nav:
   - Home: index.md
+  - Examples: examples.md
   - stressgrid:
       - The formulas: formulas.md
       - File formats: formats.md
