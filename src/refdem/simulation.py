@@ -238,28 +238,8 @@ class Simulation:
 
     # ------------------------------------------------------------------ names kept from before
     @property
-    def ellipsoid(self) -> bool:
-        return self.state.ellipsoid
-
-    @property
     def ids(self):
         return self.state.gid[:self.state.nown]
-
-    @property
-    def box_lo(self):
-        return self.walls.lo
-
-    @property
-    def box_hi(self):
-        return self.walls.hi
-
-    @property
-    def wall_names(self):
-        return self.walls.names
-
-    @property
-    def npairs(self):
-        return self.pairs.npairs
 
     # ------------------------------------------------------------------ set-up
     def _check_inside(self, x, radius, ellipsoids=None):
@@ -723,9 +703,14 @@ class Simulation:
               file=sys.stderr)
 
 
-# the particle arrays, read through the state (``sim.x`` is ``sim.state.x``)
-for _name in ("gid", "radius", "mass", "inertia", "x", "v", "w", "F", "T", "whist", "semi", "q",
-              "L", "ib", "M", "nown", "nslot", "hist_n", "hist_gid", "hist_s"):
-    setattr(Simulation, _name, property(lambda self, _n=_name: getattr(self.state, _n),
-                                        doc=f"``state.{_name}``"))
-del _name
+# names kept from before the parts: ``sim.x`` is ``sim.state.x``, ``sim.box_lo`` is
+# ``sim.walls.lo`` and so on (read only)
+_ALIASES = {name: ("state", name) for name in (
+    "gid", "radius", "mass", "inertia", "x", "v", "w", "F", "T", "whist", "semi", "q", "L", "ib",
+    "M", "nown", "nslot", "hist_n", "hist_gid", "hist_s", "ellipsoid")}
+_ALIASES.update(box_lo=("walls", "lo"), box_hi=("walls", "hi"), wall_names=("walls", "names"),
+                npairs=("pairs", "npairs"))
+for _name, (_part, _attr) in _ALIASES.items():
+    setattr(Simulation, _name, property(
+        lambda self, _p=_part, _a=_attr: getattr(getattr(self, _p), _a), doc=f"``{_part}.{_attr}``"))
+del _name, _part, _attr

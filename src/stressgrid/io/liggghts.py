@@ -178,9 +178,8 @@ _PRIMITIVE_ARGS = {"xplane": 1, "yplane": 1, "zplane": 1,
 
 
 def _primitive(w):
-    """``(fix ID, style, numbers, store_force)`` of ``fix ID group wall/gran ... primitive type
-    T <style> <args> ... [store_force yes]``; style None when it is one stressgrid does not
-    rebuild contact points for."""
+    """``(fix ID, style, numbers)`` of ``fix ID group wall/gran ... primitive type T <style>
+    <args> ...``; style None when it is one stressgrid does not rebuild contact points for."""
     at = w.index("primitive") + 1
     if at + 1 < len(w) and w[at] == "type":
         at += 2
@@ -193,8 +192,7 @@ def _primitive(w):
             nums = None
     if nums is None or len(nums) != _PRIMITIVE_ARGS.get(style, -1):
         style = None
-    store = any(a == "store_force" and b == "yes" for a, b in zip(w, w[1:]))
-    return w[1], style, nums, store
+    return w[1], style, nums
 
 
 def primitive_contacts(x, radius, style, nums, rows, wall_point):
@@ -523,7 +521,7 @@ class LiggghtsReader(Reader):
                                 expected=f"f_force_{fid}[1..3] like the other walls'")
             source["walls_hint"] = hint
             return None
-        for n, (fid, style, nums, store) in enumerate(self.primitives):
+        for n, (fid, style, nums) in enumerate(self.primitives):
             cols = [f"f_force_{fid}[{k}]" for k in (1, 2, 3)]
             if style is None:
                 raise ReadError(self.path, f"fix {fid}: a primitive wall whose shape stressgrid "

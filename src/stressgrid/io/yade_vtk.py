@@ -96,6 +96,22 @@ def _array(data, names, ncomp, path, what=None):
     return None
 
 
+def _body_ids(s1, s2, p1, p2, sid):
+    """Body ids of the two ends of every line: the sphere's id, or, for an end at a body that
+    is not a sphere, an id above every sphere's, one per position, numbered in order of first
+    appearance (the first ends, then the second)."""
+    ends = np.concatenate([s1, s2])
+    pos = np.concatenate([p1, p2])
+    ids = sid[np.maximum(ends, 0)]
+    other = np.flatnonzero(ends < 0)
+    if other.size:
+        _, first, inverse = np.unique(pos[other], axis=0, return_index=True, return_inverse=True)
+        rank = np.empty(len(first), np.int64)
+        rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+        ids[other] = int(sid.max()) + 1 + rank[inverse.ravel()]
+    return ids[:len(s1)], ids[len(s1):]
+
+
 @register_reader("yade-vtk", extensions=(".vtu", ".vtk"), sniff=sniff_vtk,
                  description="YADE VTKRecorder spheres .vtu + contacts=: intrs .vtp "
                              "(normal_only=True), or export.VTKExporter spheres/intrs .vtk")
@@ -171,7 +187,7 @@ class YadeVtkReader(YadeReader):
         ends = lines.reshape(-1, 3)[:, 1:]
         n = len(ends)
         cells = mesh.cell_data
-        recorder = "forceN" in cells.keys() and _array(cells, ("forceN",), 1, p) is not None
+        recorder = _array(cells, ("forceN",), 1, p) is not None
         sizes = {k: len(np.asarray(cells[k])) for k in cells.keys()}
         if any(s != n for s in sizes.values()):
             k = next(k for k, s in sizes.items() if s != n)
@@ -185,19 +201,6 @@ class YadeVtkReader(YadeReader):
         s1, s2 = self._match(p1, sx, srad), self._match(p2, sx, srad)
         # bodies that are not spheres (walls) get ids above every sphere's, one per position
         wall_end = (s1 < 0) | (s2 < 0)
-        next_id = int(sid.max()) + 1
-        body = {}
-
-        def ids_of(s, pos):
-            out = np.empty(len(s), np.int64)
-            for k in range(len(s)):
-                if s[k] >= 0:
-                    out[k] = sid[s[k]]
-                else:
-                    key = tuple(pos[k])
-                    out[k] = body.setdefault(key, next_id + len(body))
-            return out
-
         if wall_end.any() and self.wall_map is None:
             k = int(np.flatnonzero(wall_end)[0])
             end = p1[k] if s1[k] < 0 else p2[k]
@@ -206,7 +209,7 @@ class YadeVtkReader(YadeReader):
                                f"{self.path.name} is", expected="walls=True (CLI --walls bodies) "
                             "when bodies that are not spheres are walls, or cell=O.cell.size "
                             "(CLI --cell) for a periodic scene, whose interactions end at images")
-        id1, id2 = ids_of(s1, p1), ids_of(s2, p2)
+        id1, id2 = _body_ids(s1, s2, p1, p2, sid)
         both_walls = (s1 < 0) & (s2 < 0)
         nrm = p2 - p1
         dist = np.linalg.norm(nrm, axis=1)
