@@ -710,7 +710,10 @@ _ALIASES = {name: ("state", name) for name in (
     "M", "nown", "nslot", "hist_n", "hist_gid", "hist_s", "ellipsoid")}
 _ALIASES.update(box_lo=("walls", "lo"), box_hi=("walls", "hi"), wall_names=("walls", "names"),
                 npairs=("pairs", "npairs"))
+def _alias(part, attr):
+    return property(lambda self: getattr(getattr(self, part), attr), doc=f"``{part}.{attr}``")
+
+
 for _name, (_part, _attr) in _ALIASES.items():
-    setattr(Simulation, _name, property(
-        lambda self, _p=_part, _a=_attr: getattr(getattr(self, _p), _a), doc=f"``{_part}.{_attr}``"))
+    setattr(Simulation, _name, _alias(_part, _attr))
 del _name, _part, _attr
