@@ -249,4 +249,6 @@ def test_two_rank_trajectory_equals_its_pin(agitated):
     from test_trajectory_pins import checksum, pinned
 
     _, runs = agitated
-    assert checksum(sg.read(runs[2] / "final.h5")) == pinned("agitated_2_ranks")
+    # on a CPU model other than the pins': the 1-rank run of this machine
+    pin = pinned("agitated_2_ranks") or checksum(sg.read(runs[1] / "final.h5"))
+    assert checksum(sg.read(runs[2] / "final.h5")) == pin

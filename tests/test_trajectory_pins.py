@@ -4,8 +4,9 @@ angular velocities and orientations, in id order). Any change of the engine's ar
 the order of its operations, changes a pin; a refactoring must not.
 
 numba compiles for the host CPU, and a CPU with other instructions (FMA contraction) may round
-differently, so the pins are checked on the CPU model that recorded them and skipped on others
-(the rank-count and restart tests check bitwise agreement on every machine).
+differently, so the pins hold on the CPU model that recorded them. On another model the test
+checks what does not depend on the CPU: a second run ends in the same state, bit for bit (and
+the rank-count and restart tests check bitwise agreement on every machine).
 """
 
 from __future__ import annotations
@@ -99,17 +100,19 @@ def record():
 
 
 def pinned(name):
+    """The pin of a case, or None on a CPU model other than the one that recorded the pins."""
     pins = json.loads(PINS.read_text())
-    if pins["cpu"] != host_cpu():
-        pytest.skip(f"pins recorded on CPU {pins['cpu']}, this one is {host_cpu()}")
-    return pins["cases"][name]
+    return pins["cases"][name] if pins["cpu"] == host_cpu() else None
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_trajectory_equals_its_pin(name):
     snap, seen = CASES[name]()
     assert seen[0] > 150 and seen[1] > 50          # pair and wall contacts to get wrong
-    assert checksum(snap) == pinned(name)
+    pin = pinned(name)
+    if pin is None:                                # another CPU: the run repeats itself
+        pin = checksum(CASES[name]()[0])
+    assert checksum(snap) == pin
 
 
 if __name__ == "__main__":
