@@ -92,7 +92,7 @@ def main():
     ap.add_argument("--shuffle", action="store_true", help="rows and ids in random order")
     args = ap.parse_args()
     small = sg.examples.random_assembly(30, seed=0)
-    sg.grid_stress(small, "all", (2, 2, 2))                       # compile / load the kernels
+    sg.grid_stress(small, shape=(2, 2, 2), formulas="all")       # compile / load the kernels
     particles, contacts, walls, nbytes = lattice(args.side)
     if args.shuffle:
         particles, contacts, walls = shuffle(particles, contacts, walls)
@@ -112,15 +112,15 @@ def main():
     t_bagi = best(lambda: sg.grid_stress(snap, "bagi", shape))
     print(f"grid_stress bagi: {t_bagi:.3f} s = {nc / t_bagi / 1e6:.1f} M contacts/s")
     snap2 = sg.Snapshot(particles, contacts, walls)   # fresh: kinematics not cached
-    t_all_first = best(lambda: sg.grid_stress(snap2, "all", shape), repeat=1)
-    t_all = best(lambda: sg.grid_stress(snap, "all", shape))
+    t_all_first = best(lambda: sg.grid_stress(snap2, shape=shape, formulas="all"), repeat=1)
+    t_all = best(lambda: sg.grid_stress(snap, shape=shape, formulas="all"))
     print(f"grid_stress all seven (kinematics derived, first call): {t_all_first:.3f} s = "
           f"{nc / t_all_first / 1e6:.1f} M contacts/s")
     print(f"grid_stress all seven (kinematics cached): {t_all:.3f} s = "
           f"{nc / t_all / 1e6:.1f} M contacts/s")
     snap3 = sg.Snapshot(particles, contacts, walls)
     tracemalloc.start()
-    sg.grid_stress(snap3, "all", shape)
+    sg.grid_stress(snap3, shape=shape, formulas="all")
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     print(f"peak additional memory (tracemalloc), all seven from a fresh snapshot: "

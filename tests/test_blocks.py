@@ -87,7 +87,8 @@ def _shuffled_pairs(tmp_path, seed=3):
 
 
 def _fields(snap_or_stream, shape=(3, 3, 4), **kw):
-    return {n: f.sigma for n, f in sg.grid_stress(snap_or_stream, "all", shape, **kw).items()}
+    fields = sg.grid_stress(snap_or_stream, shape=shape, formulas="all", **kw)
+    return {n: f.sigma for n, f in fields.items()}
 
 
 def test_shuffled_blocks_are_reordered_and_agree_with_one_plain_pass(tmp_path, monkeypatch):

@@ -92,7 +92,7 @@ def test_empty_cells_are_zero_and_flagged():
     snap = sg.examples.random_assembly(27, seed=1)
     lo, hi = snap.extent()
     hi2 = hi + (hi - lo)           # doubles the box: the upper cells are empty
-    f = sg.grid_stress(snap, "all", (2, 2, 2), bounds=(lo, hi2))
+    f = sg.grid_stress(snap, formulas="all", shape=(2, 2, 2), bounds=(lo, hi2))
     empty = f["bagi"].count == 0
     assert empty.sum() == 7
     assert np.all(f["bagi"].sigma[empty] == 0)
@@ -286,3 +286,20 @@ def test_the_old_attribute_names_still_work_with_a_deprecation_warning():
         assert value is getattr(snap, new)
     with pytest.raises(AttributeError, match="no attribute 'bogus'"):
         snap.bogus
+
+
+def test_grid_stress_one_formula_gives_a_field_several_give_a_dict():
+    snap = sg.examples.random_assembly(40, seed=2)
+    one = sg.grid_stress(snap, "weber", (2, 2, 1))
+    several = sg.grid_stress(snap, shape=(2, 2, 1), formulas=["weber", "bagi"])
+    assert isinstance(one, sg.StressField) and list(several) == ["weber", "bagi"]
+    assert one.sigma.tobytes() == several["weber"].sigma.tobytes()
+    # the spelling of earlier releases (several names as `formula`) still works, and warns
+    with pytest.warns(DeprecationWarning, match="use grid_stress\\(snap, shape=..., formulas"):
+        old = sg.grid_stress(snap, ["weber", "bagi"], (2, 2, 1))
+    assert old["bagi"].sigma.tobytes() == several["bagi"].sigma.tobytes()
+    # series' bounds default means what grid_stress's does: each frame's particle extent
+    table = sg.series([snap], "bagi", (2, 2, 1))
+    assert table.equals(sg.series([snap], "bagi", (2, 2, 1), bounds="follow"))
+    bagi = sg.grid_stress(snap, "bagi", (2, 2, 1)).sigma
+    np.testing.assert_array_equal(table["s_xx"].to_numpy(), bagi[..., 0, 0].ravel())

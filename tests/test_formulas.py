@@ -50,7 +50,7 @@ def test_every_formula_matches_reference_on_a_box(snap, f, g, origin):
 def test_every_formula_matches_reference_on_every_cell(snap, shape):
     lo, hi = snap.extent()
     a, dw = naive_kinematics(snap)
-    fields = sg.grid_stress(snap, "all", shape)
+    fields = sg.grid_stress(snap, formulas="all", shape=shape)
     cells = [cell_of(x, lo, hi, shape) for x in snap.x]
     vol = float(np.prod((hi - lo) / np.asarray(shape)))
     for ix in range(shape[0]):
@@ -208,7 +208,7 @@ def test_at_rest_formulas_coincide(ell):
 def test_additivity_over_cells_and_weber_failure():
     snap = sg.examples.random_assembly(300, seed=2, ellipsoids=True)
     lo, hi = snap.extent()
-    fields = sg.grid_stress(snap, "all", (3, 2, 4), bounds=(lo, hi))
+    fields = sg.grid_stress(snap, formulas="all", shape=(3, 2, 4), bounds=(lo, hi))
     for name in sg.FORMULAS:
         whole = sg.stress(snap, name, region=sg.Box(lo, hi))
         total = fields[name].total()

@@ -23,7 +23,7 @@ def test_allreduce_of_rank_sums_equals_serial(tmp_path, ranks):
     got = np.load(out)
     assert np.all(got["owned"] > 0)          # every rank really owned particles
     snap = sg.examples.random_assembly(400, seed=21, ellipsoids=True)
-    serial = sg.grid_stress(snap, "all", (3, 2, 4))
+    serial = sg.grid_stress(snap, formulas="all", shape=(3, 2, 4))
     for name in sg.FORMULAS:
         np.testing.assert_allclose(got[name], serial[name].sigma, rtol=1e-10,
                                    atol=1e-10 * np.abs(serial[name].sigma).max())

@@ -25,8 +25,8 @@ def whole():
 def test_lammps_stream_is_bitwise_the_whole_frame(whole, rows):
     with sg.open(A, contacts=P, walls=W) as reader:
         stream = reader.stream(chunk_rows=rows)
-        fields = sg.grid_stress(stream, "all", (3, 3, 4))
-        ref = sg.grid_stress(whole, "all", (3, 3, 4))
+        fields = sg.grid_stress(stream, formulas="all", shape=(3, 3, 4))
+        ref = sg.grid_stress(whole, formulas="all", shape=(3, 3, 4))
         for name in sg.FORMULAS:              # derived kinematics included (De Saxcé, Nicot)
             assert np.array_equal(fields[name].sigma, ref[name].sigma)
             assert np.array_equal(fields[name].count, ref[name].count)
@@ -50,8 +50,8 @@ def test_liggghts_stream_is_bitwise_the_whole_frame(rows):
     whole = sg.read(LIG / "bed.atoms.dump", **LIG_KW)
     with sg.open(LIG / "bed.atoms.dump", **LIG_KW) as reader:
         stream = reader.stream(chunk_rows=rows)
-        fields = sg.grid_stress(stream, "all", (2, 2, 3))
-    ref = sg.grid_stress(whole, "all", (2, 2, 3))
+        fields = sg.grid_stress(stream, formulas="all", shape=(2, 2, 3))
+    ref = sg.grid_stress(whole, formulas="all", shape=(2, 2, 3))
     for name in sg.FORMULAS:
         assert np.array_equal(fields[name].sigma, ref[name].sigma)
     assert (stream.chunks_read == 1) == (rows >= whole.n_contacts)

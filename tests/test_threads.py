@@ -74,10 +74,10 @@ def test_cell_ranges_give_bitwise_the_one_thread_sums(seed, ellipsoids):
 def test_threads_do_not_change_any_formula_on_shuffled_rows():
     snap = shuffled(sg.examples.random_assembly(300, seed=7), 7)
     with sg.threads(1):
-        one = sg.grid_stress(snap, "all", (4, 3, 5))
+        one = sg.grid_stress(snap, formulas="all", shape=(4, 3, 5))
         ps1 = sg.particle_stress(snap)
     with sg.threads(sg.get_threads() if sg.get_threads() > 1 else 1):
-        many = sg.grid_stress(snap, "all", (4, 3, 5))
+        many = sg.grid_stress(snap, formulas="all", shape=(4, 3, 5))
         psn = sg.particle_stress(snap)
     for name in sg.FORMULAS:
         assert np.array_equal(one[name].sigma, many[name].sigma)
@@ -90,8 +90,8 @@ def test_shuffled_rows_match_the_naive_twin(seed):
     snap = shuffled(base, seed)
     shape = (3, 2, 3)
     lo, hi = snap.extent()
-    fields = sg.grid_stress(snap, "all", shape)
-    ordered = sg.grid_stress(base, "all", shape)
+    fields = sg.grid_stress(snap, formulas="all", shape=shape)
+    ordered = sg.grid_stress(base, formulas="all", shape=shape)
     a, dw = naive_kinematics(snap)
     cells = [cell_of(x, lo, hi, shape) for x in snap.x]
     vol = float(np.prod((hi - lo) / np.asarray(shape)))

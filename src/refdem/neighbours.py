@@ -27,8 +27,8 @@ class PairList:
     with ``proc`` (local rows in global-id order), ``near`` (a bit per wall within reach) and
     ``x_ref`` (the positions at the build, against which the skin is checked).
 
-    The record buffers (``rec_a`` .. ``rec_f`` for pairs, ``rec_w_*`` for walls) receive the
-    contacts of a step that records them."""
+    The records (``rec`` for pairs, ``rec_w`` for walls, each a ``kernels.spheres.Record``)
+    receive the contacts of a step that records them."""
 
     def __init__(self, cell, skin):
         self.cell = float(cell)
@@ -42,18 +42,9 @@ class PairList:
         self.pb = np.zeros(cap, np.int64)
         self._nb_j = np.zeros(cap, np.int64)
         self._nb_s = np.zeros((cap, 3))
-        self.rec_a = np.zeros(cap, np.int64)
-        self.rec_b = np.zeros(cap, np.int64)
-        self.rec_c = np.zeros((cap, 3))
-        self.rec_f = np.zeros((cap, 3))
-        if not hasattr(self, "rec_w_i"):
-            self.alloc_walls(6 * nown + 64)
-
-    def alloc_walls(self, cap):
-        self.rec_w_i = np.zeros(cap, np.int64)
-        self.rec_w_k = np.zeros(cap, np.int64)
-        self.rec_w_c = np.zeros((cap, 3))
-        self.rec_w_f = np.zeros((cap, 3))
+        self.rec = _record(cap)
+        if not hasattr(self, "rec_w"):
+            self.rec_w = _record(6 * nown + 64)
 
     def springs_to_slots(self, st):
         """The list's springs into the owned particles' slots (growing them when full)."""
@@ -106,8 +97,8 @@ class PairList:
         self.near = np.zeros(nown, np.int64)
         K.wall_masks(st.x, st.radius, nown, skin, walls.p, walls.n, walls.on, self.near)
         self.x_ref = st.x[:nown].copy()
-        if len(self.rec_w_i) < 6 * nown:
-            self.alloc_walls(6 * nown + 64)
+        if len(self.rec_w.a) < 6 * nown:
+            self.rec_w = _record(6 * nown + 64)
         return True
 
     def forget(self, nloc):
@@ -115,3 +106,9 @@ class PairList:
         self.row_start = np.zeros(nloc + 1, np.int64)
         self.nb_j = self._nb_j[:0]
         self.nb_s = self._nb_s[:0]
+
+
+def _record(cap):
+    """An empty contact record of ``cap`` rows."""
+    return K.Record(np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros((cap, 3)),
+                    np.zeros((cap, 3)))

@@ -27,15 +27,15 @@ def output_rows(sim):
         cols += [st.semi[:n], st.q[:n]]
     prow = np.concatenate(cols, axis=1)
     npair, nwall = int(sim.counts[K.C_PAIRS]), int(sim.counts[K.C_WALLS])
-    ra, rb = pl.rec_a[:npair], pl.rec_b[:npair]
+    ra, rb = pl.rec.a[:npair], pl.rec.b[:npair]
     keep = ra < n
     crow = np.concatenate([st.gid[ra[keep], None].astype(float),
                            st.gid[rb[keep], None].astype(float),
-                           pl.rec_c[:npair][keep], pl.rec_f[:npair][keep]], axis=1)
-    wi = pl.rec_w_i[:nwall]
+                           pl.rec.point[:npair][keep], pl.rec.force[:npair][keep]], axis=1)
+    wi = pl.rec_w.a[:nwall]
     wrow = np.concatenate([st.gid[wi, None].astype(float),
-                           pl.rec_w_k[:nwall, None].astype(float),
-                           pl.rec_w_c[:nwall], pl.rec_w_f[:nwall]], axis=1)
+                           pl.rec_w.b[:nwall, None].astype(float),
+                           pl.rec_w.point[:nwall], pl.rec_w.force[:nwall]], axis=1)
     return prow, crow, wrow
 
 
@@ -94,16 +94,16 @@ def local_snapshot(sim) -> sg.Snapshot:
         p["a" + c] = acc[:, a]
         p["dw" + c] = dw[:, a]
     npair, nwall = int(sim.counts[K.C_PAIRS]), int(sim.counts[K.C_WALLS])
-    ra, rb = pl.rec_a[:npair], pl.rec_b[:npair]
+    ra, rb = pl.rec.a[:npair], pl.rec.b[:npair]
     contacts = {"i": st.gid[ra], "j": st.gid[rb]}
-    wi = pl.rec_w_i[:nwall]
+    wi = pl.rec_w.a[:nwall]
     walls = {"i": st.gid[wi],
-             "wall": np.array(sim.walls.names, dtype=object)[pl.rec_w_k[:nwall]]}
+             "wall": np.array(sim.walls.names, dtype=object)[pl.rec_w.b[:nwall]]}
     for a, c in enumerate("xyz"):
-        contacts["c" + c] = pl.rec_c[:npair, a]
-        contacts["f" + c] = pl.rec_f[:npair, a]
-        walls["c" + c] = pl.rec_w_c[:nwall, a]
-        walls["f" + c] = pl.rec_w_f[:nwall, a]
+        contacts["c" + c] = pl.rec.point[:npair, a]
+        contacts["f" + c] = pl.rec.force[:npair, a]
+        walls["c" + c] = pl.rec_w.point[:nwall, a]
+        walls["f" + c] = pl.rec_w.force[:nwall, a]
     return sg.Snapshot(p, contacts, walls, gravity=sim.gravity, time=sim.time,
                        step=sim.step, walls=True, domain=(sim.walls.lo, sim.walls.hi))
 

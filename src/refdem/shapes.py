@@ -26,8 +26,7 @@ class SphereModel:
         st, pl, wl = sim.state, sim.pairs, sim.walls
         K.force_step(st.x, st.v, st.w, st.radius, st.mass, sim.gravity, st.nown, pl.proc,
                      pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.p, wl.n, st.F, st.T,
-                     sim.prm, sim.energy, record, pl.rec_a, pl.rec_b, pl.rec_c, pl.rec_f,
-                     pl.rec_w_i, pl.rec_w_k, pl.rec_w_c, pl.rec_w_f, sim.counts)
+                     sim.prm, sim.energy, record, pl.rec, pl.rec_w, sim.counts)
 
     def kick(self, sim, h):
         st = sim.state
@@ -43,8 +42,7 @@ class SphereModel:
         return K.advance_block(
             left, st.x, st.v, st.w, st.radius, st.mass, st.inertia, sim.gravity, st.nown,
             pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.p, wl.n, st.F, st.T,
-            pl.x_ref, sim.prm, sim.energy, pl.rec_a, pl.rec_b, pl.rec_c, pl.rec_f, pl.rec_w_i,
-            pl.rec_w_k, pl.rec_w_c, pl.rec_w_f, sim.counts, True)
+            pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w, sim.counts, True)
 
     def forward_orientations(self, sim, exchange, idx):
         """Ghost orientations after a ghost update: spheres have none."""
@@ -70,9 +68,8 @@ class EllipsoidModel(SphereModel):
         st, pl, wl = sim.state, sim.pairs, sim.walls
         KE.force_step(st.x, st.v, st.w, st.M, st.semi, st.radius, st.mass, st.inertia,
                       sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
-                      st.whist, wl.p, wl.n, st.F, st.T, sim.prm, sim.energy, record, pl.rec_a,
-                      pl.rec_b, pl.rec_c, pl.rec_f, pl.rec_w_i, pl.rec_w_k, pl.rec_w_c,
-                      pl.rec_w_f, sim.counts, sim.stats)
+                      st.whist, wl.p, wl.n, st.F, st.T, sim.prm, sim.energy, record, pl.rec,
+                      pl.rec_w, sim.counts, sim.stats)
 
     def kick(self, sim, h):
         st = sim.state
@@ -88,9 +85,8 @@ class EllipsoidModel(SphereModel):
         return KE.advance_block(
             left, st.x, st.v, st.w, st.L, st.q, st.ib, st.M, st.semi, st.radius, st.mass,
             st.inertia, sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
-            st.whist, wl.p, wl.n, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec_a, pl.rec_b,
-            pl.rec_c, pl.rec_f, pl.rec_w_i, pl.rec_w_k, pl.rec_w_c, pl.rec_w_f, sim.counts,
-            sim.stats, True)
+            st.whist, wl.p, wl.n, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w,
+            sim.counts, sim.stats, True)
 
     def forward_orientations(self, sim, exchange, idx):
         """The ghosts' orientations from their owners, and their derived rotation columns."""

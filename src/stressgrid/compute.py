@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pandas as pd
 
@@ -20,7 +22,8 @@ __all__ = ["stress", "kinetic_stress", "grid_stress", "compare", "sweep", "defau
 
 
 def default_region(snap) -> Box:
-    """The box spanning the particles' extent (centroid ± radius, or the ellipsoid's box)."""
+    """The region of a stress when none is given: the box (in m) spanning the particles'
+    extent, each centroid ± its radius (an ellipsoid's bounding box)."""
     return Box(*snap.extent())
 
 
@@ -92,7 +95,7 @@ def _not_empty(ps, reg):
         raise InputError(f"region {where} holds no particles (its stress is undefined)")
 
 
-def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
+def stress(snap, formula, region=None, *, volume=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
            comm=None):
     """Average stress tensor of one formula over one region (docs/formulas.md).
 
@@ -134,7 +137,7 @@ def stress(snap, formula, region=None, volume=None, origin=(0.0, 0.0, 0.0), kine
     return _finite(ps.sigma(name, volume=v)[0], name)
 
 
-def kinetic_stress(snap, region=None, volume=None, comm=None):
+def kinetic_stress(snap, region=None, *, volume=None, comm=None):
     """The kinetic (streaming) stress ``-(1/V) sum m v' (x) v'`` of the particles in a region,
     ``v'`` the velocity about the region's mass-weighted mean (docs/formulas.md), (3, 3) in Pa; the
     formulas' stress does not include it."""
@@ -160,19 +163,26 @@ def _grid(snap, shape, bounds):
     return Grid(lo, hi, shape)
 
 
-def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinematics="auto",
-                kinetic=False, comm=None, whole=False):
+def grid_stress(snap, formula=None, shape=None, bounds=None, *, formulas=None,
+                origin=(0.0, 0.0, 0.0), kinematics="auto", kinetic=False, comm=None, whole=False):
     """Stress in every cell of a grid.
 
     Parameters
     ----------
-    snap : Snapshot
-    formula : str or sequence of str or "all"
-        One name gives a :class:`StressField`; several (computed in one pass) give a dict
-        name -> StressField.
+    snap : Snapshot or FrameStream
+    formula : str
+        One of :data:`stressgrid.FORMULAS`: gives one :class:`StressField`.
     shape : (nx, ny, nz) or Grid
     bounds : (lo, hi), optional
-        Default: the particles' extent.
+        The grid's box in m. Default: the particles' extent.
+    formulas : "all" or sequence of str, instead of ``formula``
+        Several formulas computed in one pass: gives a dict name -> StressField. (A list or
+        "all" given as ``formula`` still works, with a DeprecationWarning.)
+    origin : 3 floats
+        Origin o of Drescher's and De Saxcé's formulas, in m.
+    kinematics : "auto", "data" or "derived"
+    kinetic : bool
+        Also sum the kinetic (streaming) term: each field's ``kinetic`` array.
     comm : mpi4py communicator, optional
         Split one frame's contacts over the ranks (``mpiexec -n P``): each sums its share of the
         contact blocks, and every rank gets the whole field, bitwise the same whatever P (see
@@ -200,7 +210,9 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
     True
     """
     base = _check_snapshot(snap)
-    names = resolve_formulas(formula)
+    single, names = _one_or_several(formula, formulas)
+    if shape is None:
+        raise ArgumentTypeError("shape: got None, expected (nx, ny, nz) or a Grid")
     grid = _grid(base, shape, bounds)
     targets = [grid, Box(grid.lo, grid.hi)] if whole else [grid]
     ps, *box = partial_sums(snap, targets, origin=origin, formulas=names,
@@ -211,9 +223,24 @@ def grid_stress(snap, formula, shape, bounds=None, origin=(0.0, 0.0, 0.0), kinem
     for n, f in fields.items():
         _finite(f.sigma, n)
         f.whole = _finite(box[0].sigma(n)[0], n) if whole else None
+    return fields[names[0]] if single else fields
+
+
+def _one_or_several(formula, formulas):
+    """(True, [name]) for one formula, (False, names) for several; the old spelling of several
+    (a list or "all" as ``formula``) warns."""
+    if formulas is not None:
+        if formula is not None:
+            raise ArgumentTypeError("formula and formulas: got both, expected one of them")
+        return False, resolve_formulas(formulas)
+    if formula is None:
+        raise ArgumentTypeError("formula: got None, expected a formula name (or formulas=[...] "
+                                "for several)")
     if isinstance(formula, str) and formula != "all":
-        return fields[names[0]]
-    return fields
+        return True, [one_formula(formula)]
+    warnings.warn("grid_stress(snap, [names] or 'all', ...) is deprecated; use "
+                  "grid_stress(snap, shape=..., formulas=...)", DeprecationWarning, stacklevel=3)
+    return False, resolve_formulas(formula)
 
 
 def particle_stress(snap) -> np.ndarray:
@@ -238,7 +265,7 @@ def region_counts(sums) -> dict:
             "external": int(round(sums.n_external.sum())), "wall": int(round(sums.n_wall.sum()))}
 
 
-def compare(snap, formulas="all", region=None, volume=None, origin=(0.0, 0.0, 0.0),
+def compare(snap, formulas="all", region=None, *, volume=None, origin=(0.0, 0.0, 0.0),
             kinematics="auto", comm=None):
     """One table: formula × the 9 components, RAI and the axis-independent asymmetry (fractions).
 
@@ -289,7 +316,7 @@ def _probe_points(grid_bounds, probes):
     return pts
 
 
-def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0, 0.0),
+def sweep(snap, formula, shapes, bounds=None, *, probes="center", origin=(0.0, 0.0, 0.0),
           kinematics="auto", comm=None):
     """Grid-resolution sweep (the paper's Table 7 and Fig. 16).
 
@@ -344,16 +371,17 @@ def sweep(snap, formula, shapes, probes="center", bounds=None, origin=(0.0, 0.0,
     return out
 
 
-def series(frames, formula, shape, bounds="follow", every=1, origin=(0.0, 0.0, 0.0),
+def series(frames, formula, shape, bounds=None, *, every=1, origin=(0.0, 0.0, 0.0),
            kinematics="auto", progress=None, on_field=None, jobs=1, comm=None):
     """Grid stress over the frames of a run (the paper's Section 8).
 
     Parameters
     ----------
     frames : a reader (``stressgrid.open``) or a sequence of Snapshots
-    bounds : "follow" | "fixed" | (lo, hi)
-        ``follow``: each frame's grid spans that frame's particles; ``fixed``: every grid spans
-        the first frame used; or explicit bounds.
+    bounds : None | "follow" | "fixed" | (lo, hi)
+        As in :func:`grid_stress`, the grid's box: ``None`` (or ``"follow"``) gives each frame's
+        grid the extent of that frame's particles; ``"fixed"``: every grid spans the first frame
+        used; or explicit bounds in m.
     every : int
         Use every k-th frame.
     progress : callable, optional
@@ -381,6 +409,8 @@ def series(frames, formula, shape, bounds="follow", every=1, origin=(0.0, 0.0, 0
         raise InputError(f"jobs: got {show(jobs)}, expected a positive integer")
     indices = list(range(0, len(frames), int(every)))
     fixed = None
+    if bounds is None:
+        bounds = "follow"
     if not isinstance(bounds, str):
         fixed = tuple(_vec3(b, "bounds") for b in bounds)
     elif bounds not in ("follow", "fixed"):

@@ -1,5 +1,9 @@
-"""Scalar and derived measures of stress tensors (docs/formulas.md, RAI). All accept stacks
-``(..., 3, 3)``."""
+"""Scalar and derived measures of stress tensors (docs/formulas.md, RAI).
+
+All accept one tensor ``(3, 3)`` or a stack ``(..., 3, 3)`` in stressgrid's convention (force
+index first, tension positive, in Pa) and return one value per tensor. Stresses come back in the
+unit they went in; ratios are dimensionless fractions.
+"""
 
 from __future__ import annotations
 
@@ -20,11 +24,14 @@ def _stack(sigma) -> np.ndarray:
 
 
 def symmetric(sigma) -> np.ndarray:
+    """The symmetric part ``(s + s^T) / 2`` of each tensor, in the unit of ``sigma``."""
     s = _stack(sigma)
     return 0.5 * (s + np.swapaxes(s, -1, -2))
 
 
 def skew(sigma) -> np.ndarray:
+    """The skew-symmetric part ``(s - s^T) / 2`` of each tensor, in the unit of ``sigma``; zero
+    for a symmetric formula and, at rest, for Bagi's stress of a whole sample."""
     s = _stack(sigma)
     return 0.5 * (s - np.swapaxes(s, -1, -2))
 
@@ -69,19 +76,24 @@ def asymmetry(sigma):
 
 
 def principal(sigma):
-    """Principal stresses (ascending; most compressive first, tension positive) and directions
-    (columns) of the symmetric part: ``(values (..., 3), vectors (..., 3, 3))``."""
+    """Principal stresses of the symmetric part and their directions.
+
+    Returns ``(values (..., 3), vectors (..., 3, 3))``: values ascending in the unit of
+    ``sigma`` (tension positive, so the most compressive comes first), unit directions as the
+    columns of ``vectors``."""
     return np.linalg.eigh(symmetric(sigma))
 
 
 def mean_stress(sigma):
-    """Mean stress ``p = -tr(sigma)/3`` (compression positive, docs/formulas.md, RAI)."""
+    """Mean stress ``p = -tr(sigma)/3``, in the unit of ``sigma``: note the sign, positive in
+    compression as soil mechanics has it (docs/formulas.md, RAI)."""
     s = _stack(sigma)
     return -np.trace(s, axis1=-2, axis2=-1) / 3.0
 
 
 def deviatoric_stress(sigma):
-    """Deviatoric stress ``q = sqrt(3/2 s:s)``, ``s = sym(sigma) + p 1`` (docs/formulas.md, RAI)."""
+    """Deviatoric (von Mises) stress ``q = sqrt(3/2 s:s)``, ``s = sym(sigma) + p 1``, in the
+    unit of ``sigma``, never negative (docs/formulas.md, RAI)."""
     s = symmetric(sigma)
     p = mean_stress(s)
     dev = s + p[..., None, None] * np.eye(3)
@@ -92,7 +104,9 @@ def k0(sigma, vertical=(0.0, 0.0, 1.0)):
     """Horizontal-to-vertical stress ratio ``K0 = sigma_h / sigma_v``.
 
     ``sigma_v = n·sym(sigma)·n`` along the unit ``vertical`` n (by default z, or pass ``-g``);
-    ``sigma_h`` is the mean of the two normal stresses in the horizontal plane.
+    ``sigma_h`` is the mean of the two normal stresses in the horizontal plane. A
+    dimensionless ratio, positive when both are compressive (or both tensile); ``inf`` or
+    ``nan`` where ``sigma_v`` is zero.
     """
     s = symmetric(sigma)
     n = np.asarray(vertical, dtype=np.float64)

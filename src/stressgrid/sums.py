@@ -391,7 +391,7 @@ class PartialSums:
         return -(self.tensors[:, K.KIN] - mean_term) / vol[:, None, None]
 
 
-def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematics="auto",
+def partial_sums(snap, target, *, formulas="all", origin=(0.0, 0.0, 0.0), kinematics="auto",
                  owned=None, particle_terms=True, contact_terms=True,
                  kinetic=False, comm=None) -> PartialSums:
     """Sum one snapshot's contributions into the cells of ``target`` (a Grid, Box or Region).
@@ -402,10 +402,11 @@ def partial_sums(snap, target, origin=(0.0, 0.0, 0.0), formulas="all", kinematic
     target : Grid, Box or Region, or a list of them
         With a list, one pass over the contacts (one read of a stream) fills the sums of
         every target, returned as a list in the same order.
-    origin : 3 floats
-        The origin o of Drescher's and De Saxcé's formulas.
     formulas : "all" or names
-        Decides which particle terms are summed (Bagi, Weber and Drescher need none).
+        Decides which particle terms are summed (Bagi, Weber and Drescher need none); the sums
+        give the stress of any of these formulas (:meth:`PartialSums.sigma`).
+    origin : 3 floats
+        The origin o of Drescher's and De Saxcé's formulas, in m.
     kinematics : "auto", "data" or "derived"
     owned : (n,) bool array, optional
         Only these particles (and their contact sides) are summed; the others may still decide

@@ -29,7 +29,8 @@ FACES = ("xlo", "xhi", "ylo", "yhi", "zlo", "zhi")
 
 
 def box_planes(lo, hi, faces=("xlo", "xhi", "ylo", "yhi", "zlo")):
-    """Planes (name, point, inward unit normal) of a box container; default: open top."""
+    """Planes ``(name, point, inward unit normal)`` of the faces of a box container
+    ``[lo, hi]`` (in m): by default every face but ``zhi`` (an open top)."""
     lo = np.asarray(lo, dtype=np.float64)
     hi = np.asarray(hi, dtype=np.float64)
     out = []

@@ -135,7 +135,7 @@ def kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, h, dt, x_ref, half2
 
 @njit
 def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                nb_s, F, T, prm, energy, record, rec_a, rec_b, rec_c, rec_f, counts, stats):
+                nb_s, F, T, prm, energy, record, rec, counts, stats):
     """The ellipsoid version of ``spheres.pair_forces`` (same canonical order). ``stats``
     accumulates (narrow-phase calls, Newton iterations)."""
     nloc = row_start.shape[0] - 1
@@ -243,7 +243,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
                 if mine:
                     e_damp += eta * (r0 * r0 + r1 * r1 + r2 * r2) * dt
             if record:
-                record_contact(rec_a, rec_b, rec_c, rec_f, npair, i, j, c0, c1, c2, f0, f1, f2)
+                record_contact(rec, npair, i, j, c0, c1, c2, f0, f1, f2)
             npair += 1
     energy[E_DAMP] += e_damp
     energy[E_FRIC] += e_fric
@@ -255,7 +255,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
 
 @njit
 def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, walls_n, F, T, prm,
-                energy, record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts):
+                energy, record, rec_w, counts):
     """Contacts of the owned ellipsoids with the walls in their masks (closed form)."""
     dt = prm[P_DT]
     limit = prm[P_LIMIT] > 0.5
@@ -316,8 +316,7 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, wal
                 T[i, 2] -= eta * w[i, 2]
                 e_damp += eta * (w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2) * dt
             if record:
-                record_contact(rec_w_i, rec_w_k, rec_w_c, rec_w_f, nwall, i, k, c0, c1, c2, f0, f1,
-                               f2)
+                record_contact(rec_w, nwall, i, k, c0, c1, c2, f0, f1, f2)
             nwall += 1
     energy[E_DAMP] += e_damp
     energy[E_FRIC] += e_fric
@@ -328,21 +327,20 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, wal
 
 @njit
 def force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-               nb_s, near, whist, walls_p, walls_n, F, T, prm, energy, record, rec_a, rec_b,
-               rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts, stats):
+               nb_s, near, whist, walls_p, walls_n, F, T, prm, energy, record, rec, rec_w, counts,
+               stats):
     """All forces and torques of the owned ellipsoids; the status in ``counts``."""
     pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                nb_s, F, T, prm, energy, record, rec_a, rec_b, rec_c, rec_f, counts, stats)
+                nb_s, F, T, prm, energy, record, rec, counts, stats)
     wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, walls_n, F, T, prm,
-                energy, record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts)
+                energy, record, rec_w, counts)
     check_finite(F, T, nown, counts)
 
 
 @njit
 def advance_block(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gravity, nown, proc,
                   row_start, nb_j, nb_s, near, whist, walls_p, walls_n, F, T, x_ref, prm, energy,
-                  rec_a, rec_b, rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts, stats,
-                  record_last):
+                  rec, rec_w, counts, stats, record_last):
     """Velocity-Verlet steps of one rank, between rebuilds (see ``spheres.advance_block``)."""
     dt = prm[P_DT]
     half2 = 0.25 * prm[P_SKIN] * prm[P_SKIN]
@@ -350,10 +348,10 @@ def advance_block(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gra
         if kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2):
             counts[C_STATUS] = REBUILD
             return s
-        rec = record_last and s == nsteps - 1
+        want = record_last and s == nsteps - 1
         force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                   nb_s, near, whist, walls_p, walls_n, F, T, prm, energy, rec, rec_a, rec_b,
-                   rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts, stats)
+                   nb_s, near, whist, walls_p, walls_n, F, T, prm, energy, want, rec, rec_w, counts,
+                   stats)
         if counts[C_STATUS] != OK:
             return s
         kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt)

@@ -18,6 +18,7 @@ read back by ``slots_to_list``.
 """
 
 import math
+from collections import namedtuple
 
 import numpy as np
 
@@ -39,6 +40,11 @@ E_DAMP, E_FRIC, E_ELASTIC = range(3)
 # counts: touching pairs, wall contacts, status, particle, cross-rank touching pairs
 C_PAIRS, C_WALLS, C_STATUS, C_PARTICLE, C_CROSS = range(5)
 NCOUNTS = 5
+
+# the contacts of a recorded step, one row each (numba takes the named tuple as it is):
+# ``a``, ``b`` the particle rows (pairs) or the particle row and the wall index (walls), the
+# contact ``point`` and the ``force`` on ``a``
+Record = namedtuple("Record", "a b point force")
 
 # the forward half-shell of neighbour cells (row 0 unused: the cell itself)
 SHELL = np.array([(0, 0, 0)] + [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
@@ -225,17 +231,17 @@ def wall_masks(x, radius, nown, skin, walls_p, walls_n, walls_on, near):
 
 
 @njit
-def record_contact(rec_a, rec_b, rec_c, rec_f, n, a, b, c0, c1, c2, f0, f1, f2):
-    """Row ``n`` of a contact record: the two indices (particles, or particle and wall), the
-    contact point and the force on the first."""
-    rec_a[n] = a
-    rec_b[n] = b
-    rec_c[n, 0] = c0
-    rec_c[n, 1] = c1
-    rec_c[n, 2] = c2
-    rec_f[n, 0] = f0
-    rec_f[n, 1] = f1
-    rec_f[n, 2] = f2
+def record_contact(rec, n, a, b, c0, c1, c2, f0, f1, f2):
+    """Row ``n`` of a contact :data:`Record`: the two indices (particles, or particle and wall),
+    the contact point and the force on the first."""
+    rec.a[n] = a
+    rec.b[n] = b
+    rec.point[n, 0] = c0
+    rec.point[n, 1] = c1
+    rec.point[n, 2] = c2
+    rec.force[n, 0] = f0
+    rec.force[n, 1] = f1
+    rec.force[n, 2] = f2
 
 
 @njit
@@ -357,8 +363,8 @@ def gather_block(inb, nc, lane_i, lane_j, v, w, radius, mass):
 
 
 @njit
-def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, record, rec_a,
-                  rec_b, rec_c, rec_f, first):
+def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, record, rec,
+                  first):
     """The first ``nc`` lanes of a computed block added to their particles in lane order (the
     canonical order), their springs stored, energies and cross-rank pairs summed into ``sums``
     (E_DAMP, E_FRIC, E_ELASTIC, S_CROSS), contacts recorded from row ``first`` on."""
@@ -389,14 +395,14 @@ def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, r
         if mine != (jj < nown):
             sums[S_CROSS] += 1.0
         if record:
-            record_contact(rec_a, rec_b, rec_c, rec_f, first + c, ii, jj,
+            record_contact(rec, first + c, ii, jj,
                            x[i, 0] + outb[O_A0 * BLOCK + c], x[i, 1] + outb[O_A1 * BLOCK + c],
                            x[i, 2] + outb[O_A2 * BLOCK + c], f0, f1, f2)
 
 
 @njit
 def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
-                energy, record, rec_a, rec_b, rec_c, rec_f, counts):
+                energy, record, rec, counts):
     """Weights, then every listed pair's force and torques added to both particles, springs
     updated.
 
@@ -476,14 +482,14 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
                 gather_block(inb, c, lane_i, lane_j, v, w, radius, mass)
                 contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, record)
                 scatter_block(outb, c, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums,
-                              record, rec_a, rec_b, rec_c, rec_f, npair)
+                              record, rec, npair)
                 npair += c
                 c = 0
     if c:
         gather_block(inb, c, lane_i, lane_j, v, w, radius, mass)
         contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, record)
         scatter_block(outb, c, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, record,
-                      rec_a, rec_b, rec_c, rec_f, npair)
+                      rec, npair)
         npair += c
     energy[E_DAMP] += sums[E_DAMP]
     energy[E_FRIC] += sums[E_FRIC]
@@ -495,7 +501,7 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
 
 @njit
 def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T, prm, energy,
-                record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts):
+                record, rec_w, counts):
     """Contacts of the owned particles with the walls in their masks, added in wall order."""
     dt = prm[P_DT]
     limit = prm[P_LIMIT] > 0.5
@@ -547,7 +553,7 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T
             T[i, 1] += li * (n2 * f0 - n0 * f2)
             T[i, 2] += li * (n0 * f1 - n1 * f0)
             if record:
-                record_contact(rec_w_i, rec_w_k, rec_w_c, rec_w_f, nwall, i, k, x[i, 0] + li * n0,
+                record_contact(rec_w, nwall, i, k, x[i, 0] + li * n0,
                                x[i, 1] + li * n1, x[i, 2] + li * n2, f0, f1, f2)
             nwall += 1
     energy[E_DAMP] += e_damp
@@ -572,14 +578,13 @@ def check_finite(F, T, nown, counts):
 
 @njit
 def force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
-               walls_p, walls_n, F, T, prm, energy, record, rec_a, rec_b, rec_c, rec_f, rec_w_i,
-               rec_w_k, rec_w_c, rec_w_f, counts):
+               walls_p, walls_n, F, T, prm, energy, record, rec, rec_w, counts):
     """All forces and torques of the owned particles (gravity, pairs, walls); the status in
     ``counts[C_STATUS]`` (NOT_FINITE names the particle in ``counts[C_PARTICLE]``)."""
     pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
-                energy, record, rec_a, rec_b, rec_c, rec_f, counts)
+                energy, record, rec, counts)
     wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T, prm, energy,
-                record, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts)
+                record, rec_w, counts)
     check_finite(F, T, nown, counts)
 
 
@@ -633,8 +638,8 @@ def rest_sums(v, F, mass, nown, gravity):
 
 @njit
 def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                  nb_s, near, whist, walls_p, walls_n, F, T, x_ref, prm, energy, rec_a, rec_b,
-                  rec_c, rec_f, rec_w_i, rec_w_k, rec_w_c, rec_w_f, counts, record_last):
+                  nb_s, near, whist, walls_p, walls_n, F, T, x_ref, prm, energy, rec, rec_w, counts,
+                  record_last):
     """Velocity-Verlet steps of a rank without neighbours (one rank), between rebuilds.
     Returns the steps completed. Stops early with REBUILD (or a failure) in ``counts[2]``: that
     step has drifted positions and no forces yet."""
@@ -644,10 +649,9 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
         if kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2):
             counts[C_STATUS] = REBUILD
             return s
-        rec = record_last and s == nsteps - 1
+        want = record_last and s == nsteps - 1
         force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
-                   walls_p, walls_n, F, T, prm, energy, rec, rec_a, rec_b, rec_c, rec_f, rec_w_i,
-                   rec_w_k, rec_w_c, rec_w_f, counts)
+                   walls_p, walls_n, F, T, prm, energy, want, rec, rec_w, counts)
         if counts[C_STATUS] != OK:
             return s
         kick(v, w, F, T, mass, inertia, nown, 0.5 * dt)

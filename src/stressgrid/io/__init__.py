@@ -54,6 +54,27 @@ def reader_options(format) -> list:
 def open(path, format=None, contacts=None, walls=None, **options) -> Reader:  # noqa: A001
     """A reader of every frame of a source.
 
+    Parameters
+    ----------
+    path : str, Path, glob pattern or list of files
+        The particle file (or the one file) of a run; several files, a ``*`` pattern or a
+        LAMMPS/LIGGGHTS ``%`` (one file per processor) are read as one run. ``.gz``, ``.bz2``,
+        ``.xz`` and ``.zst`` files are read as they are.
+    format : str, optional
+        A name of :func:`stressgrid.formats`; default: found from the content, then the
+        extension.
+    contacts, walls : path, optional
+        The contact and wall-contact files of formats that keep them apart.
+    **options
+        The format's own options (:func:`stressgrid.io.reader_options`), e.g. ``units=`` for
+        LAMMPS dumps written in other units than SI (``"cgs"``, ``"micro"``, ``"nano"``).
+
+    Returns
+    -------
+    Reader
+        ``len(reader)`` frames; ``reader[k]`` is a :class:`~stressgrid.Snapshot` in SI units
+        (m, kg, s, N, Pa); a contact's force is the force on its particle i from j.
+
     ``walls="infer"`` with ``box=(lo, hi)`` (and ``faces=``) or ``planes=[(point, normal), ...]``
     reconstructs wall contacts from each particle's force balance (see
     :func:`stressgrid.infer_walls`).
@@ -124,7 +145,10 @@ def _open_many(files, format, contacts, walls, options):
 
 
 def read(path, format=None, contacts=None, walls=None, frame=-1, **options):
-    """Read one frame (by default the last) as a :class:`~stressgrid.Snapshot`.
+    """Read one frame (by default the last) as a :class:`~stressgrid.Snapshot` in SI units.
+
+    The arguments are :func:`stressgrid.open`'s, and ``frame`` (an index into the run's frames,
+    negative from the end).
 
     Examples
     --------
@@ -140,5 +164,6 @@ def read(path, format=None, contacts=None, walls=None, frame=-1, **options):
 
 
 def write(path, snapshots, overwrite=False):
-    """Write one snapshot or a sequence of them to stressgrid's HDF5 format."""
+    """Write one snapshot or a sequence of them to stressgrid's HDF5 format (SI units, one
+    group per frame; docs/formats.md). An existing file is kept unless ``overwrite=True``."""
     return hdf5.write(path, snapshots, overwrite=overwrite)
