@@ -18,9 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
+from . import config as cfg
 from . import parallel as par
 from .config import ConfigError
 from .errors import on_all_ranks
+from .observe import output_rows
+from .state import CHECKPOINT
 
 FORMAT = "refdem-checkpoint"
 SCHEMA_VERSION = 2
@@ -261,3 +264,50 @@ def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, overwri
             for name in ("semi", "q", "L"):
                 f[name] = rows[:, c[name]]
     return Path(path)
+
+
+def save(sim, path, overwrite=False):
+    """Write everything the next step depends on (positions, velocities, this step's forces,
+    every contact's spring, wall springs, energy counters) to HDF5 (collective; rank 0
+    writes, through a temporary file published when complete), so that a run restarted
+    with any number of ranks continues exactly as the uninterrupted one would. The case's
+    [material] and particle count are recorded for ``--restart``'s checks."""
+    p = Path(path)
+    st = sim.state
+    sim.pairs.springs_to_slots(st)
+    n = st.nown
+    rows = st.owned_rows(CHECKPOINT)
+    slots = st.slot_rows()
+    owner = np.repeat(st.gid[:n], st.hist_n[:n]).astype(float)
+    slots = np.concatenate([owner[:, None], slots], axis=1)
+    rows = sim.dom.gather_rows(rows)
+    slots = sim.dom.gather_rows(slots)
+    energy = sim.sum_over_ranks(sim.energy)
+    with par.collective(sim.comm):         # rank 0 writes; every rank learns how it went
+        if sim.rank == 0:
+            rows = rows[np.argsort(rows[:, 0], kind="stable")]
+            slots = slots[np.lexsort((slots[:, 1], slots[:, 0]))]
+            write(p, sim.step, sim.time, sim.case, sim.size, rows, slots, energy,
+                  st.ellipsoid, overwrite=overwrite)
+    return p
+
+
+def resume(cls, path, case, overrides=False, **kwargs):
+    """A simulation of ``case`` (a Case, a dict or a TOML path) continued from a checkpoint
+    (a path, or a :class:`refdem.checkpoint.Checkpoint` already read), written with any
+    number of ranks. The checkpoint is checked completely first, and against the case: its
+    particle count and shape must be the case's; its radii (semi-axes) and material too,
+    unless ``overrides`` (then the checkpoint's particles run on with the case's
+    [material] and [run] settings). Raises ConfigError naming the file and what is wrong
+    (on every rank alike)."""
+    case = case if isinstance(case, cfg.Case) else (
+        cfg.from_dict(case) if isinstance(case, dict) else cfg.load(case))
+    comm = kwargs.get("comm") or par.world()
+    ck = path if isinstance(path, Checkpoint) else \
+        read_on_all_ranks(path, case, overrides, comm)
+    sim = cls(case, state=ck.state(), **kwargs)
+    if sim.rank == 0:
+        sim.energy[:] = ck.arrays["energy"]
+    sim.step, sim.time = ck.step, ck.time
+    sim.last_rows = output_rows(sim)
+    return sim

@@ -6,6 +6,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from .kernels import spheres as K
+
 
 @dataclass(frozen=True)
 class Material:
@@ -47,3 +51,33 @@ def rayleigh_time(radius, material: Material) -> float:
     nu = material.poisson_ratio
     return math.pi * radius * math.sqrt(material.density / material.shear_modulus) / (
         0.1631 * nu + 0.8766)
+
+
+def pack_params(case, radius) -> np.ndarray:
+    """The contact law's parameters of a case whose smallest particle has radius
+    ``radius.min()``: the float64 array the kernels read, in ``kernels.spheres``'s ``P_*``
+    layout (time step, effective moduli, friction, damping, skin, ...), SI units."""
+
+    m = case.material
+    c = case.container
+    E, nu = m.youngs_modulus, m.poisson_ratio
+    Ew = c.youngs_modulus if c.youngs_modulus is not None else E
+    nuw = c.poisson_ratio if c.poisson_ratio is not None else nu
+    prm = np.zeros(K.NPARAM)
+    prm[K.P_DT] = case.run.dt
+    prm[K.P_ESTAR] = effective_modulus(E, nu, E, nu)
+    prm[K.P_GSTAR] = effective_shear_modulus(E, nu, E, nu)
+    prm[K.P_ESTAR_W] = effective_modulus(E, nu, Ew, nuw)
+    prm[K.P_GSTAR_W] = effective_shear_modulus(E, nu, Ew, nuw)
+    prm[K.P_MU] = m.friction
+    prm[K.P_MU_W] = m.wall_friction if m.wall_friction is not None else m.friction
+    prm[K.P_XI] = m.damping_ratio
+    prm[K.P_XIT] = (m.tangential_damping_ratio if m.tangential_damping_ratio is not None
+                    else m.damping_ratio)
+    prm[K.P_LIMIT] = 1.0 if m.limit_force else 0.0
+    prm[K.P_SKIN] = 0.2 * float(radius.min())
+    prm[K.P_RT] = math.sqrt(4.0 * prm[K.P_GSTAR] / prm[K.P_ESTAR])
+    prm[K.P_RT_W] = math.sqrt(4.0 * prm[K.P_GSTAR_W] / prm[K.P_ESTAR_W])
+    prm[K.P_RSTAR] = m.fixed_hertz_radius or 0.0
+    prm[K.P_XIR] = m.rolling_damping
+    return prm

@@ -97,3 +97,19 @@ def orientations(n, rng) -> np.ndarray:
     q = rng.normal(size=(n, 4))
     q /= np.linalg.norm(q, axis=1)[:, None]
     return q
+
+
+def initial_state(case) -> dict:
+    """The particles of a case as its [particles] table places them (every rank alike): ``x``,
+    ``radius``, and ``v`` (an initial speed), ``semi`` and ``q`` (ellipsoids) where they apply."""
+    rng = np.random.default_rng(case.particles.seed)
+    radius = radii(case, rng)
+    x = np.ascontiguousarray(positions(case, radius, rng))
+    state = {"x": x, "radius": radius}
+    if case.particles.initial_speed > 0:
+        state["v"] = velocities(case, rng)
+    if case.particles.shape == "ellipsoid":
+        ba, ca = case.particles.aspect
+        state["semi"] = radius[:, None] * np.array([1.0, ba, ca])
+        state["q"] = orientations(len(radius), rng)
+    return state

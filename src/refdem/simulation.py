@@ -29,9 +29,7 @@ frames, grid stress and checkpoints (:mod:`refdem.observe`, :mod:`refdem.writers
 from __future__ import annotations
 
 import math
-import sys
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -44,72 +42,17 @@ from . import observe
 from . import parallel as par
 from . import placement
 from . import writers
-from .writers import check_outputs
-from .errors import Interrupted, RunError, on_all_ranks, raised_on_all_ranks, stop_requested
+from .errors import RunError, on_all_ranks
 from .kernels import spheres as K
-from .materials import Material, effective_modulus, effective_shear_modulus, rayleigh_time
+from .materials import Material, pack_params, rayleigh_time
 from .neighbours import PairList, TooManyCells
+from .runner import Runner, RunResult
 from .shapes import model_for
-from .state import CHECKPOINT, OWNED, ParticleState, Walls
+from .state import OWNED, ParticleState, Walls
 
 
 def _pick(value, default):
     return default if value is None else np.asarray(value, float)
-
-
-@dataclass
-class RunResult:
-    steps: int
-    time: float
-    at_rest: bool
-    rms_speed: float
-    max_unbalanced: float
-    wall_seconds: float
-    particle_steps_per_second: float
-    out_dir: Path | None
-
-
-def contact_params(case, radius) -> np.ndarray:
-    """The contact law's parameters (``kernels.spheres``'s ``P_*`` layout) of a case whose
-    smallest particle has radius ``radius.min()``."""
-    m = case.material
-    c = case.container
-    E, nu = m.youngs_modulus, m.poisson_ratio
-    Ew = c.youngs_modulus if c.youngs_modulus is not None else E
-    nuw = c.poisson_ratio if c.poisson_ratio is not None else nu
-    prm = np.zeros(K.NPARAM)
-    prm[K.P_DT] = case.run.dt
-    prm[K.P_ESTAR] = effective_modulus(E, nu, E, nu)
-    prm[K.P_GSTAR] = effective_shear_modulus(E, nu, E, nu)
-    prm[K.P_ESTAR_W] = effective_modulus(E, nu, Ew, nuw)
-    prm[K.P_GSTAR_W] = effective_shear_modulus(E, nu, Ew, nuw)
-    prm[K.P_MU] = m.friction
-    prm[K.P_MU_W] = m.wall_friction if m.wall_friction is not None else m.friction
-    prm[K.P_XI] = m.damping_ratio
-    prm[K.P_XIT] = (m.tangential_damping_ratio if m.tangential_damping_ratio is not None
-                    else m.damping_ratio)
-    prm[K.P_LIMIT] = 1.0 if m.limit_force else 0.0
-    prm[K.P_SKIN] = 0.2 * float(radius.min())
-    prm[K.P_RT] = math.sqrt(4.0 * prm[K.P_GSTAR] / prm[K.P_ESTAR])
-    prm[K.P_RT_W] = math.sqrt(4.0 * prm[K.P_GSTAR_W] / prm[K.P_ESTAR_W])
-    prm[K.P_RSTAR] = m.fixed_hertz_radius or 0.0
-    prm[K.P_XIR] = m.rolling_damping
-    return prm
-
-
-def _initial_state(case):
-    """Particles of a case as its [particles] table places them (every rank alike)."""
-    rng = np.random.default_rng(case.particles.seed)
-    radius = placement.radii(case, rng)
-    x = np.ascontiguousarray(placement.positions(case, radius, rng))
-    state = {"x": x, "radius": radius}
-    if case.particles.initial_speed > 0:
-        state["v"] = placement.velocities(case, rng)
-    if case.particles.shape == "ellipsoid":
-        ba, ca = case.particles.aspect
-        state["semi"] = radius[:, None] * np.array([1.0, ba, ca])
-        state["q"] = placement.orientations(len(radius), rng)
-    return state
 
 
 class Simulation:
@@ -136,7 +79,7 @@ class Simulation:
         # agreed on before the first exchange, so no rank waits for a rank that stopped
         with par.collective(self.comm):
             if state is None:
-                state = _initial_state(case)
+                state = placement.initial_state(case)
             ellipsoid = state.get("semi") is not None
             if ellipsoid:
                 semi = np.asarray(state["semi"], float)
@@ -155,7 +98,7 @@ class Simulation:
             self.r_max = float(radius.max())
             c = case.container
             self.walls = Walls(c.lo, c.hi, cfg.WALL_NAMES, c.walls)
-            self.prm = contact_params(case, radius)
+            self.prm = pack_params(case, radius)
             self.rayleigh = rayleigh_time(radius.min(), self.material)
             # a particle further than this outside the container has left the domain
             self.margin = 4.0 * float(radius.max())
@@ -176,7 +119,12 @@ class Simulation:
             except par.DecompositionError as exc:
                 raise cfg.ConfigError(f"{case.source}: {exc}") from None
             if state.get("check", True):
-                self._check_inside(x, radius, (semi, q) if ellipsoid else None)
+                overlap = self.walls.first_overlap(x, radius, (semi, q) if ellipsoid else None)
+                if overlap is not None:
+                    p, wall = overlap
+                    raise cfg.ConfigError(
+                        f"{case.source}: particle {p + 1} at {x[p].round(6).tolist()} starts "
+                        f"overlapping wall {wall} (move particles.region inside the container)")
         mine = self.dom.owner(x) == self.rank
         gid = np.arange(1, n + 1, dtype=np.int64) if state.get("gid") is None else \
             np.asarray(state["gid"], np.int64)
@@ -207,10 +155,10 @@ class Simulation:
         self.pairs = PairList(self.halo, self.prm[K.P_SKIN])
         self._send_buf = np.empty((0, 9))
         self._rebuild(migrate=False)
-        self._last_rows = None
+        self.last_rows = None
         if state.get("F") is None:
             self._force(True)            # forces of the initial state
-        self._last_rows = observe.output_rows(self)
+        self.last_rows = observe.output_rows(self)
 
     @classmethod
     def from_state(cls, x, radius, v=None, w=None, material=None, container=None, run=None,
@@ -242,26 +190,6 @@ class Simulation:
         return self.state.gid[:self.state.nown]
 
     # ------------------------------------------------------------------ set-up
-    def _check_inside(self, x, radius, ellipsoids=None):
-        wl = self.walls
-        rot = None
-        if ellipsoids is not None:
-            rot = sg.quaternion_to_matrix(ellipsoids[1])
-        for k in range(6):
-            if not wl.on[k]:
-                continue
-            gap = (x - wl.p[k]) @ wl.n[k]
-            reach = radius
-            if rot is not None:      # the support distance along the wall normal
-                body = np.einsum("nji,j->ni", rot, wl.n[k])
-                reach = np.sqrt(np.sum((ellipsoids[0] * body) ** 2, axis=1))
-            if np.any(gap < reach):
-                p = int(np.argmin(gap - reach))
-                raise cfg.ConfigError(
-                    f"{self.case.source}: particle {p + 1} at {x[p].round(6).tolist()} "
-                    f"starts overlapping wall {wl.names[k]} (move particles.region inside "
-                    f"the container)")
-
     # ------------------------------------------------------------------ rebuilds
     def _rebuild(self, migrate=True, rebalance=False):
         """A new pair list: history to slots, then (with several ranks) cuts moved, particles
@@ -397,7 +325,7 @@ class Simulation:
         self.time = self.step * dt
 
     # ------------------------------------------------------------------ measures
-    def _sum(self, values):
+    def sum_over_ranks(self, values):
         buf = np.asarray(values, float).copy()
         self.dom.allreduce_sum(buf)
         return buf
@@ -408,7 +336,7 @@ class Simulation:
         s, worst = K.rest_sums(st.v, st.F, st.mass, st.nown, self.gravity)
         buf = np.array([worst])
         self.dom.allreduce_max(buf)
-        return math.sqrt(self._sum([s])[0] / max(self.n, 1)), float(buf[0])
+        return math.sqrt(self.sum_over_ranks([s])[0] / max(self.n, 1)), float(buf[0])
 
     def energies(self) -> dict:
         st = self.state
@@ -416,7 +344,7 @@ class Simulation:
         kin = 0.5 * float(np.sum(st.mass[:n, None] * st.v[:n] ** 2))
         rot = self.model.rotational_energy(st)
         grav = -float(np.sum(st.mass[:n] * (st.x[:n] @ self.gravity)))
-        kin, rot, grav, el, damp, fric = self._sum(
+        kin, rot, grav, el, damp, fric = self.sum_over_ranks(
             [kin, rot, grav, self.energy[K.E_ELASTIC], self.energy[K.E_DAMP],
              self.energy[K.E_FRIC]])
         return {"kinetic": kin, "rotational": rot, "elastic": el, "gravitational": grav,
@@ -442,50 +370,15 @@ class Simulation:
 
     # ------------------------------------------------------------------ checkpoints
     def save_checkpoint(self, path, overwrite=False):
-        """Write everything the next step depends on (positions, velocities, this step's forces,
-        every contact's spring, wall springs, energy counters) to HDF5 (collective; rank 0
-        writes, through a temporary file published when complete), so that a run restarted
-        with any number of ranks continues exactly as the uninterrupted one would. The case's
-        [material] and particle count are recorded for ``--restart``'s checks."""
-        p = Path(path)
-        st = self.state
-        self.pairs.springs_to_slots(st)
-        n = st.nown
-        rows = st.owned_rows(CHECKPOINT)
-        slots = st.slot_rows()
-        owner = np.repeat(st.gid[:n], st.hist_n[:n]).astype(float)
-        slots = np.concatenate([owner[:, None], slots], axis=1)
-        rows = self.dom.gather_rows(rows)
-        slots = self.dom.gather_rows(slots)
-        energy = self._sum(self.energy)
-        with par.collective(self.comm):         # rank 0 writes; every rank learns how it went
-            if self.rank == 0:
-                rows = rows[np.argsort(rows[:, 0], kind="stable")]
-                slots = slots[np.lexsort((slots[:, 1], slots[:, 0]))]
-                ckpt.write(p, self.step, self.time, self.case, self.size, rows, slots, energy,
-                           st.ellipsoid, overwrite=overwrite)
-        return p
+        """Write everything the next step depends on to HDF5, so that a run restarted with any
+        number of ranks continues exactly (collective; :func:`refdem.checkpoint.save`)."""
+        return ckpt.save(self, path, overwrite=overwrite)
 
     @classmethod
     def from_checkpoint(cls, path, case, overrides=False, **kwargs):
-        """A simulation of ``case`` (a Case, a dict or a TOML path) continued from a checkpoint
-        (a path, or a :class:`refdem.checkpoint.Checkpoint` already read), written with any
-        number of ranks. The checkpoint is checked completely first, and against the case: its
-        particle count and shape must be the case's; its radii (semi-axes) and material too,
-        unless ``overrides`` (then the checkpoint's particles run on with the case's
-        [material] and [run] settings). Raises ConfigError naming the file and what is wrong
-        (on every rank alike)."""
-        case = case if isinstance(case, cfg.Case) else (
-            cfg.from_dict(case) if isinstance(case, dict) else cfg.load(case))
-        comm = kwargs.get("comm") or par.world()
-        ck = path if isinstance(path, ckpt.Checkpoint) else \
-            ckpt.read_on_all_ranks(path, case, overrides, comm)
-        sim = cls(case, state=ck.state(), **kwargs)
-        if sim.rank == 0:
-            sim.energy[:] = ck.arrays["energy"]
-        sim.step, sim.time = ck.step, ck.time
-        sim._last_rows = observe.output_rows(sim)
-        return sim
+        """A simulation of ``case`` continued from a checkpoint written with any number of
+        ranks, checked against the case first (:func:`refdem.checkpoint.resume`)."""
+        return ckpt.resume(cls, path, case, overrides, **kwargs)
 
     def write_data_file(self, path, overwrite=False):
         """Write the particles as a LAMMPS/LIGGGHTS data file (``atom_style granular`` /
@@ -503,7 +396,7 @@ class Simulation:
         self.pairs.springs_to_slots(st)
         n = st.nown
         keep = st.x[:n, 2] <= height
-        removed = int(self._sum([np.count_nonzero(~keep)])[0])
+        removed = int(self.sum_over_ranks([np.count_nonzero(~keep)])[0])
         if removed == 0:
             return 0
         self.pairs.x_ref = np.ascontiguousarray(self.pairs.x_ref[:n][keep])
@@ -517,165 +410,9 @@ class Simulation:
 
     # ------------------------------------------------------------------ a whole run
     def run(self) -> RunResult:
-        """Run the case: chunks of steps between the periodic operations (frames with the grid
-        stress and block files every ``output.every``, a checkpoint every
-        ``output.checkpoint_every``, the rest check and energy log every ``run.check_every``),
-        until ``run.steps`` / ``run.max_time``, or rest with ``until_rest``; then trim and settle
-        if the case says so, and write the final outputs. Collective."""
-        case = self.case
-        r = case.run
-        root = self.rank == 0
-        if r.dt > 0.5 * self.rayleigh and root:
-            print(f"refdem: warning: dt = {r.dt:g} s is {r.dt / self.rayleigh:.2f} of the "
-                  f"Rayleigh time {self.rayleigh:.3g} s (above 0.5)", file=sys.stderr)
-        out = self.out_dir
-        max_steps = r.steps if r.steps is not None else r.max_time_steps()
-        if r.steps is not None and r.max_time is not None:
-            max_steps = min(max_steps, r.max_time_steps())
-        writer = None
-        # rank 0 checks every target before the first step (and opens the frames file); every
-        # rank learns the outcome, so every rank stops alike
-        with par.collective(self.comm):
-            if root:
-                check_outputs(out, self.overwrite)
-                if case.output.every > 0 and case.output.frames:
-                    writer = sg.FrameWriter(out / "frames.h5", overwrite=self.overwrite)
-        log = {"energy": [], "grid": []}
-        t0 = time.perf_counter()
-        self._t0, self._step0 = t0, self.step
-        last_log = t0
-        at_rest = False
-        rms = worst = float("nan")
-        frames, checkpoints = writers.Every(case.output.every), \
-            writers.Every(case.output.checkpoint_every)
-        stop = 0
-        frames_ok = False       # publish the frames appended (also after a RunError or a stop)
-        # steps and max_time count from the start of the run, also after a restart
-        phases = [("deposit", max(max_steps - self.step, 0))]
-        try:
-            try:
-                for phase, limit in phases:
-                    begin = self.step
-                    while self.step - begin < limit:
-                        stop = self._stop_signal()
-                        if stop:
-                            break
-                        self.advance(min([r.check_every, limit - (self.step - begin)] +
-                                         [t.steps_to_next(self.step)
-                                          for t in (frames, checkpoints) if t.period > 0]))
-                        self._last_rows = observe.output_rows(self)
-                        if frames.due(self.step):
-                            self._write_frame(writer, log["grid"])
-                        if checkpoints.due(self.step):
-                            self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
-                        if self.step % r.check_every == 0 or self.step - begin >= limit:
-                            rms, worst = self._log_energy(log["energy"])
-                            if r.until_rest and rms < r.rest_speed and worst < r.rest_force:
-                                at_rest = True
-                                break
-                        now = time.perf_counter()
-                        if self.progress and now - last_log > 2.0:
-                            last_log = now
-                            self._log(phase, t0, begin, limit, rms, worst)
-                    if stop:
-                        break
-                    if phase == "deposit" and case.trim is not None and \
-                            (at_rest or not r.until_rest):
-                        removed = self.trim(case.trim.height)
-                        if self.progress:
-                            print(f"refdem: trimmed {removed} particles above z = "
-                                  f"{case.trim.height:g} m", file=sys.stderr)
-                        if case.trim.settle and r.until_rest:
-                            at_rest = False
-                            phases.append(("settle", max_steps))
-            except RunError as exc:
-                if not raised_on_all_ranks(exc):
-                    raise
-                # the state at the end of the last good chunk, with the contacts of its last step
-                snap = observe.snapshot_of(self, self._last_rows)
-                with par.collective(self.comm):
-                    if root:
-                        sg.write(out / "final.h5", snap, overwrite=True)
-                frames_ok = True
-                raise on_all_ranks(RunError(f"{exc}; the last good state was written")) from None
-            frames_ok = True
-        finally:
-            # local only (no collective: an error of this rank alone passes through here)
-            if writer is not None:
-                if frames_ok:
-                    writer.close()
-                else:
-                    writer.abort()
-        if stop:
-            path = self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
-            raise on_all_ranks(Interrupted(stop, self.step, self.time, path))
-        wall = time.perf_counter() - t0
-        self._final_outputs(log, at_rest, rms, worst, wall)
-        steps_run = self.step - self._step0
-        return RunResult(self.step, self.time, bool(at_rest), float(rms), float(worst), wall,
-                         self.n * steps_run / wall if wall > 0 else 0.0, out)
-
-    def _write_frame(self, writer, grid_log):
-        """A frame (rank 0 appends it), its grid stress rows and (if asked) the block file."""
-        snap = observe.snapshot_of(self, self._last_rows)
-        if writer is not None:
-            writer.append(snap)
-        grid_log.append(observe.grid_rows(self))
-        if self.case.output.blocks:
-            self.write_blocks(self.out_dir / "blocks" / f"blocks_{self.step:09d}.vtu")
-
-    def _log_energy(self, energy_log):
-        """The rest measures and energies now, appended to the energy log; (rms, worst)."""
-        rms, worst = self.rest_measures()
-        e = self.energies()
-        e.update(step=self.step, time=self.time, rms_speed=rms, max_unbalanced=worst)
-        energy_log.append(e)
-        return rms, worst
-
-    def _final_outputs(self, log, at_rest, rms, worst, wall):
-        """final.h5, the last checkpoint, energy.csv, grid_stress.csv/.vti and run.txt."""
-        r = self.case.run
-        out = self.out_dir
-        root = self.rank == 0
-        final = self.snapshot()
-        meta_rest = at_rest if r.until_rest else None
-        with par.collective(self.comm):
-            if root:
-                sg.write(out / "final.h5", final, overwrite=self.overwrite)
-        self.save_checkpoint(out / "checkpoint.h5", overwrite=True)
-        if not log["grid"]:
-            log["grid"].append(observe.grid_rows(self))
-        field = self.stress_field()
-        migrated = int(self._sum([self.migrated])[0])
-        cross = int(self._sum([self.cross_pair_steps])[0]) // 2
-        with par.collective(self.comm):
-            if root:
-                writers.write_csv(out / "energy.csv", log["energy"], self.overwrite)
-                writers.write_csv(out / "grid_stress.csv",
-                                  [row for rows in log["grid"] for row in rows], self.overwrite)
-                field.to_vtk(out / "grid_stress.vti", overwrite=self.overwrite)
-                if r.until_rest and not at_rest and self.progress:
-                    print(f"refdem: max_time reached at t = {self.time:g} s before rest (rms "
-                          f"speed {rms:.3g} m/s, largest unbalanced force {worst:.3g} x "
-                          f"weight); the final state is not at rest", file=sys.stderr)
-                writers.write_summary(
-                    out / "run.txt", self.overwrite, steps=self.step, time=self.time,
-                    at_rest=meta_rest, rms_speed=rms, max_unbalanced=worst, wall_seconds=wall,
-                    ranks=self.size, blocks=" ".join(map(str, self.dom.shape)),
-                    migrated=migrated, cross_block_contact_steps=cross, rebuilds=self.rebuilds)
-        if self.progress:
-            self._log("done", self._t0, 0, self.step, rms, worst)
-            if self.size > 1:
-                print(f"refdem: {self.size} ranks, blocks {list(self.dom.shape)}: {migrated} "
-                      f"particles migrated, {cross} contact-steps across blocks",
-                      file=sys.stderr)
-
-    def _stop_signal(self):
-        """The signal (SIGINT, SIGTERM) that asked the run to stop, agreed by every rank (one
-        small Allreduce): all ranks stop at the same step; 0 to go on."""
-        buf = np.array([stop_requested()], np.int64)
-        self.dom.allreduce_max(buf)
-        return int(buf[0])
+        """Run the case (:class:`refdem.runner.Runner`: the periodic operations, rest, trim and
+        settle, the final outputs). Collective."""
+        return Runner(self).run()
 
     def write_blocks(self, path, overwrite=None):
         """The block boundaries now (VTK unstructured grid, one hexahedron per block with its
@@ -690,18 +427,6 @@ class Simulation:
             return None
         return writers.write_blocks(path, self.dom, counts, lo, hi, self.r_max,
                                     self.overwrite if overwrite is None else overwrite)
-
-    def _log(self, phase, t0, begin, limit, rms, worst):
-        wall = time.perf_counter() - t0
-        steps = self.step - self._step0
-        rate = steps / wall if wall > 0 else 0.0
-        left = max(limit - (self.step - begin), 0)
-        eta = left / rate if rate > 0 else float("inf")
-        print(f"refdem: {phase} step {self.step} t = {self.time:.4g} s, {rate:.3g} steps/s, "
-              f"{rate * self.n:.3g} particle-steps/s, {int(self.counts[0])} contacts, rms speed "
-              f"{rms:.3g} m/s, unbalanced {worst:.3g} x weight, ETA <= {eta:.0f} s",
-              file=sys.stderr)
-
 
 # names kept from before the parts: ``sim.x`` is ``sim.state.x``, ``sim.box_lo`` is
 # ``sim.walls.lo`` and so on (read only)

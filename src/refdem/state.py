@@ -257,3 +257,20 @@ class Walls:
             self.p[k] = self.lo if sign > 0 else self.hi
             self.n[k, axis] = sign
             self.on[k] = name in present
+
+    def first_overlap(self, x, radius, ellipsoids=None):
+        """``(row, wall name)`` of the first particle that overlaps a wall, or None. Spheres
+        reach ``radius`` from their centre; ellipsoids (``(semi, q)``) their support distance
+        along the wall's normal."""
+        rot = quaternion_to_matrix(ellipsoids[1]) if ellipsoids is not None else None
+        for k in range(6):
+            if not self.on[k]:
+                continue
+            gap = (x - self.p[k]) @ self.n[k]
+            reach = radius
+            if rot is not None:
+                body = np.einsum("nji,j->ni", rot, self.n[k])
+                reach = np.sqrt(np.sum((ellipsoids[0] * body) ** 2, axis=1))
+            if np.any(gap < reach):
+                return int(np.argmin(gap - reach)), self.names[k]
+        return None
