@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stressgrid.errors import InputError
+from stressgrid import InputError
 from stressgrid.output import atomic_output, check_targets
 
 __all__ = ["OUTPUT_NAMES", "Every", "check_outputs", "write_csv", "write_summary",
