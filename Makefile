@@ -11,7 +11,7 @@ BED_IN := $(BED)/particles.csv --contacts $(BED)/contacts.csv --walls $(BED)/wal
 export VTK_DEFAULT_OPENGL_WINDOW := vtkEGLRenderWindow
 export MPLBACKEND := Agg
 
-.PHONY: demo demo-refdem test test-fast docs bench clean
+.PHONY: demo demo-refdem test test-fast docs gallery bench clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,9 @@ demo: $(VENV)/.installed
 demo-refdem: $(VENV)/.installed
 	$(VENV)/bin/refdem run examples/small_bed.toml --force
 	$(SG) compare-formulas out/small_bed/final.h5
+
+gallery: $(VENV)/.installed   # redraw docs/figures/gallery from examples/gallery/*.py
+	for f in examples/gallery/*.py; do $(PY) $$f docs/figures/gallery || exit 1; done
 
 test: $(VENV)/.installed
 	$(PY) -m pytest
