@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +29,7 @@ class MaterialConfig:
     limit_force: bool = False
     fixed_hertz_radius: float | None = None   # test option: R* of every ellipsoid contact
     rolling_damping: float = 0.0              # ellipsoids: damping ratio of relative rotation
+    local_damping: float = 0.0                # Cundall's local damping coefficient alpha
 
 
 @dataclass(frozen=True)
@@ -42,6 +44,10 @@ class ParticlesConfig:
     initial_speed: float = 0.0  # m/s, each particle in a random direction (from the seed)
     shape: str = "sphere"       # or "ellipsoid": radius is then the largest semi-axis a
     aspect: tuple = (1.0, 1.0)  # (b/a, c/a) of ellipsoids
+    source: str | None = None   # `from`: a bed file stressgrid reads (then count, radius and
+    frame: int = -1             # shape are the file's), its frame, format and reader options
+    format: str | None = None
+    options: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -119,14 +125,23 @@ def _err(src, key, msg):
 
 
 class _Section:
-    def __init__(self, src, name, data):
+    """One table of a case file, its keys taken one by one (what is left over is unknown). A key's
+    default is the one its ``config`` dataclass field declares (written there only); a field
+    without one is a required key."""
+
+    def __init__(self, src, name, data, config=None):
         self.src, self.name = src, name
         if not isinstance(data, dict):
             _err(src, name, "must be a table")
         self.data = dict(data)
+        self.defaults = {} if config is None else {
+            f.name: f.default for f in dataclasses.fields(config)
+            if f.default is not dataclasses.MISSING}
 
     def take(self, key, kind, default=..., check=None, what="", finite=True):
         full = f"{self.name}.{key}" if self.name else key
+        if default is ...:
+            default = self.defaults.get(key, ...)
         if key not in self.data:
             if default is ...:
                 _err(self.src, full, "is missing")
@@ -255,52 +270,99 @@ def _formula(src, name):
     return formula
 
 
+def _particles_from(src, p) -> ParticlesConfig:
+    """[particles] from = "bed file": the particles of a frame of any file stressgrid reads
+    (their count, sizes and shape are the file's; ``count``, if given, must agree)."""
+    path = p.take("from", str, check=lambda v: v.strip() != "", what="a file name")
+    for key in ("radius", "region", "placement", "lift", "aspect", "initial_speed", "seed"):
+        if key in p.data:
+            _err(src, f"particles.{key}", "does not apply with particles.from (the file's "
+                                          "particles are used as they are)")
+    if not Path(path).is_absolute() and src != "<dict>":
+        path = str(Path(src).parent / path)
+    frame = p.take("frame", int)
+    fmt = p.take("format", str)
+    options = p.data.pop("options", {})
+    if not isinstance(options, dict):
+        _err(src, "particles.options", f"= {options!r}: expected a table of reader options")
+    snap = read_bed(src, path, frame, fmt, options)
+    count = p.take("count", int, snap.n_particles, check=lambda v: v > 0)
+    if count != snap.n_particles:
+        _err(src, "particles.count", f"= {count}, but {path} frame {frame} holds "
+                                     f"{snap.n_particles} particles")
+    shape = "sphere" if snap.is_sphere else "ellipsoid"
+    given = p.take("shape", str, shape)
+    if given != shape:
+        _err(src, "particles.shape", f"= {given!r}, but the particles of {path} are {shape}s")
+    size = snap.semi.max(axis=1)
+    return ParticlesConfig(count=count, radius=(float(size.min()), float(size.max())),
+                           region_lo=tuple(snap.x.min(axis=0)),
+                           region_hi=tuple(snap.x.max(axis=0)), shape=shape, source=path,
+                           frame=frame, format=fmt, options=dict(options))
+
+
+def read_bed(src, path, frame=-1, fmt=None, options=None):
+    """The frame of a bed file a case starts from, as a stressgrid Snapshot; a file that cannot
+    be read is a ConfigError naming the case and the file."""
+    import stressgrid as sg
+
+    try:
+        return sg.read(path, format=fmt, frame=frame, **(options or {}))
+    except (sg.StressgridError, OSError, ValueError, TypeError) as exc:
+        _err(src, "particles.from", f"= {path!r} cannot be read: {exc}")
+
+
 def from_dict(data: dict, source="<dict>") -> Case:
     src = source
     top = _Section(src, "", data)
     pos = lambda v: v > 0  # noqa: E731
     nonneg = lambda v: v >= 0  # noqa: E731
 
-    m = _Section(src, "material", _table(top, "material"))
+    m = _Section(src, "material", _table(top, "material"), MaterialConfig)
     material = MaterialConfig(
         youngs_modulus=m.take("youngs_modulus", float, check=pos, what="> 0 (Pa)"),
         poisson_ratio=m.take("poisson_ratio", float, check=lambda v: -1 < v < 0.5,
                              what="in (-1, 0.5)"),
         density=m.take("density", float, check=pos, what="> 0 (kg/m^3)"),
-        friction=m.take("friction", float, 0.5, check=nonneg, what=">= 0"),
-        wall_friction=m.take("wall_friction", float, None, check=nonneg, what=">= 0"),
-        damping_ratio=m.take("damping_ratio", float, 0.0, check=nonneg, what=">= 0"),
-        tangential_damping_ratio=m.take("tangential_damping_ratio", float, None, check=nonneg,
+        friction=m.take("friction", float, check=nonneg, what=">= 0"),
+        wall_friction=m.take("wall_friction", float, check=nonneg, what=">= 0"),
+        damping_ratio=m.take("damping_ratio", float, check=nonneg, what=">= 0"),
+        tangential_damping_ratio=m.take("tangential_damping_ratio", float, check=nonneg,
                                         what=">= 0"),
-        limit_force=m.take("limit_force", bool, False),
-        fixed_hertz_radius=m.take("fixed_hertz_radius", float, None, check=pos, what="> 0 (m)"),
-        rolling_damping=m.take("rolling_damping", float, 0.0, check=nonneg, what=">= 0"))
+        limit_force=m.take("limit_force", bool),
+        fixed_hertz_radius=m.take("fixed_hertz_radius", float, check=pos, what="> 0 (m)"),
+        rolling_damping=m.take("rolling_damping", float, check=nonneg, what=">= 0"),
+        local_damping=m.take("local_damping", float, check=lambda v: 0 <= v < 1,
+                             what="in [0, 1)"))
     m.done()
 
-    p = _Section(src, "particles", _table(top, "particles"))
-    count = p.take("count", int, check=pos, what="a positive integer")
-    radius = _radius(src, p.data.pop("radius", None) if "radius" in p.data else
-                     _err(src, "particles.radius", "is missing"))
-    region = p.data.pop("region", None)
-    if not isinstance(region, dict) or set(region) != {"lo", "hi"}:
-        _err(src, "particles.region", "must be { lo = [x, y, z], hi = [x, y, z] }")
-    r = _Section(src, "particles.region", region)
-    rlo, rhi = r.take("lo", "vec3"), r.take("hi", "vec3")
-    if not all(h > lo for lo, h in zip(rlo, rhi)):
-        _err(src, "particles.region", "hi must exceed lo on every axis")
-    particles = ParticlesConfig(
-        count=count, radius=radius, region_lo=rlo, region_hi=rhi,
-        seed=p.take("seed", int, 0, check=nonneg, what="an integer >= 0"),
-        placement=p.take("placement", str, "lattice", check=lambda v: v in ("lattice", "random"),
-                         what="'lattice' or 'random'"),
-        lift=p.take("lift", float, 0.0, check=nonneg, what=">= 0 (m)"),
-        initial_speed=p.take("initial_speed", float, 0.0, check=nonneg, what=">= 0 (m/s)"),
-        shape=p.take("shape", str, "sphere", check=lambda v: v in ("sphere", "ellipsoid"),
-                     what="'sphere' or 'ellipsoid'"),
-        aspect=_aspect(src, p.data.pop("aspect", [1.0, 1.0])))
+    p = _Section(src, "particles", _table(top, "particles"), ParticlesConfig)
+    if "from" in p.data:
+        particles = _particles_from(src, p)
+    else:
+        count = p.take("count", int, check=pos, what="a positive integer")
+        radius = _radius(src, p.data.pop("radius", None) if "radius" in p.data else
+                         _err(src, "particles.radius", "is missing"))
+        region = p.data.pop("region", None)
+        if not isinstance(region, dict) or set(region) != {"lo", "hi"}:
+            _err(src, "particles.region", "must be { lo = [x, y, z], hi = [x, y, z] }")
+        r = _Section(src, "particles.region", region)
+        rlo, rhi = r.take("lo", "vec3"), r.take("hi", "vec3")
+        if not all(h > lo for lo, h in zip(rlo, rhi)):
+            _err(src, "particles.region", "hi must exceed lo on every axis")
+        particles = ParticlesConfig(
+            count=count, radius=radius, region_lo=rlo, region_hi=rhi,
+            seed=p.take("seed", int, check=nonneg, what="an integer >= 0"),
+            placement=p.take("placement", str, check=lambda v: v in ("lattice", "random"),
+                             what="'lattice' or 'random'"),
+            lift=p.take("lift", float, check=nonneg, what=">= 0 (m)"),
+            initial_speed=p.take("initial_speed", float, check=nonneg, what=">= 0 (m/s)"),
+            shape=p.take("shape", str, check=lambda v: v in ("sphere", "ellipsoid"),
+                         what="'sphere' or 'ellipsoid'"),
+            aspect=_aspect(src, p.data.pop("aspect", [1.0, 1.0])))
     p.done()
 
-    c = _Section(src, "container", _table(top, "container"))
+    c = _Section(src, "container", _table(top, "container"), ContainerConfig)
     clo, chi = c.take("lo", "vec3"), c.take("hi", "vec3")
     if not all(h > lo for lo, h in zip(clo, chi)):
         _err(src, "container", "hi must exceed lo on every axis")
@@ -310,43 +372,43 @@ def from_dict(data: dict, source="<dict>") -> Case:
         _err(src, "container.walls", f"= {walls!r}: expected a list of {', '.join(WALL_NAMES)}")
     container = ContainerConfig(
         lo=clo, hi=chi, walls=tuple(walls),
-        youngs_modulus=c.take("youngs_modulus", float, None, check=pos, finite=False,
+        youngs_modulus=c.take("youngs_modulus", float, check=pos, finite=False,
                               what="> 0 (Pa; inf for a rigid wall)"),
-        poisson_ratio=c.take("poisson_ratio", float, None, check=lambda v: -1 < v < 0.5,
+        poisson_ratio=c.take("poisson_ratio", float, check=lambda v: -1 < v < 0.5,
                              what="in (-1, 0.5)"))
     c.done()
 
-    u = _Section(src, "run", _table(top, "run"))
+    u = _Section(src, "run", _table(top, "run"), RunConfig)
     run = RunConfig(
         dt=u.take("dt", float, check=pos, what="> 0 (s)"),
-        gravity=u.take("gravity", "vec3", (0.0, 0.0, -9.81)),
-        steps=u.take("steps", int, None, check=pos, what="a positive integer"),
-        until_rest=u.take("until_rest", bool, False),
-        rest_speed=u.take("rest_speed", float, 1e-4, check=pos, what="> 0 (m/s)"),
-        rest_force=u.take("rest_force", float, 1e-3, check=pos, what="> 0"),
-        max_time=u.take("max_time", float, None, check=pos, what="> 0 (s)"),
-        check_every=u.take("check_every", int, 1000, check=pos, what="a positive integer"))
+        gravity=u.take("gravity", "vec3"),
+        steps=u.take("steps", int, check=pos, what="a positive integer"),
+        until_rest=u.take("until_rest", bool),
+        rest_speed=u.take("rest_speed", float, check=pos, what="> 0 (m/s)"),
+        rest_force=u.take("rest_force", float, check=pos, what="> 0"),
+        max_time=u.take("max_time", float, check=pos, what="> 0 (s)"),
+        check_every=u.take("check_every", int, check=pos, what="a positive integer"))
     u.done()
     if run.steps is None and not run.until_rest:
         _err(src, "run", "needs steps = N or until_rest = true")
     if run.until_rest and run.max_time is None and run.steps is None:
         _err(src, "run.max_time", "is needed with until_rest (a cap on simulated time)")
 
-    o = _Section(src, "output", top.data.pop("output", {}))
+    o = _Section(src, "output", top.data.pop("output", {}), OutputConfig)
     given = "dir" in o.data
-    out_dir = o.take("dir", str, "out", check=lambda v: v.strip() != "",
+    out_dir = o.take("dir", str, check=lambda v: v.strip() != "",
                      what="a directory name")
     if given and Path(out_dir).exists() and not Path(out_dir).is_dir():
         _err(src, "output.dir", f"= {out_dir!r} is a file, expected a directory (or a new name)")
     output = OutputConfig(dir=out_dir,
-                          every=o.take("every", int, 0, check=nonneg, what=">= 0 steps"),
-                          frames=o.take("frames", bool, True),
-                          checkpoint_every=o.take("checkpoint_every", int, 0, check=nonneg,
+                          every=o.take("every", int, check=nonneg, what=">= 0 steps"),
+                          frames=o.take("frames", bool),
+                          checkpoint_every=o.take("checkpoint_every", int, check=nonneg,
                                                   what=">= 0 steps"),
-                          blocks=o.take("blocks", bool, False))
+                          blocks=o.take("blocks", bool))
     o.done()
 
-    q = _Section(src, "parallel", top.data.pop("parallel", {}))
+    q = _Section(src, "parallel", top.data.pop("parallel", {}), ParallelConfig)
     blocks = q.data.pop("blocks", "auto")
     if blocks == "auto":
         blocks = None
@@ -355,11 +417,11 @@ def from_dict(data: dict, source="<dict>") -> Case:
         _err(src, "parallel.blocks", f"= {blocks!r}: expected [px, py, pz] or \"auto\"")
     parallel = ParallelConfig(
         blocks=None if blocks is None else tuple(blocks),
-        adaptive=q.take("adaptive", bool, True),
-        rebalance_every=q.take("rebalance_every", int, 0, check=nonneg, what=">= 0 steps"))
+        adaptive=q.take("adaptive", bool),
+        rebalance_every=q.take("rebalance_every", int, check=nonneg, what=">= 0 steps"))
     q.done()
 
-    g = _Section(src, "grid", top.data.pop("grid", {}))
+    g = _Section(src, "grid", top.data.pop("grid", {}), GridConfig)
     shape = g.data.pop("shape", [1, 1, 1])
     if not (isinstance(shape, list) and len(shape) == 3 and
             all(_is_number(v) and isinstance(v, int) and v > 0 for v in shape)):
@@ -368,17 +430,17 @@ def from_dict(data: dict, source="<dict>") -> Case:
         _err(src, "grid.shape", f"= {shape!r} makes {math.prod(shape):,} cells, expected at most "
                                 f"10,000,000")
     grid = GridConfig(shape=tuple(shape),
-                      bounds=g.take("bounds", str, "particles",
+                      bounds=g.take("bounds", str,
                                     check=lambda v: v in ("particles", "container"),
                                     what="'particles' or 'container'"),
-                      formula=_formula(src, g.take("formula", str, "bagi")))
+                      formula=_formula(src, g.take("formula", str)))
     g.done()
 
     trim = None
     if "trim" in top.data:
-        t = _Section(src, "trim", top.data.pop("trim"))
+        t = _Section(src, "trim", top.data.pop("trim"), TrimConfig)
         trim = TrimConfig(height=t.take("height", float, check=pos, what="> 0 (m)"),
-                          settle=t.take("settle", bool, True))
+                          settle=t.take("settle", bool))
         t.done()
     top.done()
     if material.rolling_damping > 0 and particles.shape != "ellipsoid":

@@ -80,4 +80,5 @@ def pack_params(case, radius) -> np.ndarray:
     prm[K.P_RT_W] = math.sqrt(4.0 * prm[K.P_GSTAR_W] / prm[K.P_ESTAR_W])
     prm[K.P_RSTAR] = m.fixed_hertz_radius or 0.0
     prm[K.P_XIR] = m.rolling_damping
+    prm[K.P_LOCAL] = m.local_damping
     return prm

@@ -101,7 +101,10 @@ def orientations(n, rng) -> np.ndarray:
 
 def initial_state(case) -> dict:
     """The particles of a case as its [particles] table places them (every rank alike): ``x``,
-    ``radius``, and ``v`` (an initial speed), ``semi`` and ``q`` (ellipsoids) where they apply."""
+    ``radius``, and ``v`` (an initial speed), ``semi`` and ``q`` (ellipsoids) where they apply;
+    or, with ``from``, those of the bed file (:func:`bed_state`)."""
+    if case.particles.source is not None:
+        return bed_state(case)
     rng = np.random.default_rng(case.particles.seed)
     radius = radii(case, rng)
     x = np.ascontiguousarray(positions(case, radius, rng))
@@ -113,3 +116,66 @@ def initial_state(case) -> dict:
         state["semi"] = radius[:, None] * np.array([1.0, ba, ca])
         state["q"] = orientations(len(radius), rng)
     return state
+
+
+def bed_state(case) -> dict:
+    """The state of a case's ``[particles] from`` file: positions, velocities, angular
+    velocities and ids (refdem's particles keep the file's ids), radii or semi-axes (sorted
+    a >= b >= c, the orientation's axes permuted with them) and orientations. Masses must be
+    the [material] density's; the container is the case's."""
+    from .config import read_bed
+
+    p = case.particles
+    snap = read_bed(case.source, p.source, p.frame, p.format, p.options)
+    rho = case.material.density
+    vol = 4.0 / 3.0 * np.pi * np.prod(snap.semi, axis=1)
+    off = np.abs(snap.mass / vol - rho) > 1e-6 * rho
+    if off.any():
+        k = int(np.argmax(off))
+        raise ConfigError(
+            f"{case.source}: [particles] from {p.source}: particle {int(snap.ids[k])} has "
+            f"density {snap.mass[k] / vol[k]:.6g} kg/m^3, but [material] density = {rho:g} "
+            f"(refdem's masses come from the material; set density to the bed's)")
+    state = {"x": np.ascontiguousarray(snap.x, dtype=float), "v": snap.v.copy(),
+             "w": snap.w.copy(), "gid": snap.ids.astype(np.int64), "tolerance": 0.01}
+    if snap.is_sphere:
+        state["radius"] = snap.semi[:, 0].copy()
+        return state
+    rot = snap.rot if snap.rot is not None else np.tile(np.eye(3), (snap.n_particles, 1, 1))
+    order = np.argsort(-snap.semi, axis=1, kind="stable")
+    semi = np.take_along_axis(snap.semi, order, axis=1)
+    rot = np.take_along_axis(rot, order[:, None, :], axis=2).copy()
+    flip = np.linalg.det(rot) < 0           # an odd permutation: mirror the third axis back
+    rot[flip, :, 2] *= -1.0
+    state["semi"] = semi
+    state["q"] = matrix_to_quaternion(rot)
+    return state
+
+
+def matrix_to_quaternion(rot) -> np.ndarray:
+    """Unit quaternions (n, 4), scalar first and non-negative, of rotation matrices (n, 3, 3)
+    (the inverse of ``stressgrid.quaternion_to_matrix``), by the largest of the four
+    candidate pivots for each matrix (numerically stable for every rotation)."""
+    m = np.asarray(rot, float)
+    tr = np.trace(m, axis1=1, axis2=2)
+    d = np.stack([tr, m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]], axis=1)
+    pivot = np.argmax(d, axis=1)
+    q = np.empty((len(m), 4))
+    for k in range(4):                       # four cases, each vectorised over its matrices
+        s = pivot == k
+        a = m[s]
+        if k == 0:
+            r = np.sqrt(1.0 + tr[s]) * 2.0
+            q[s] = np.stack([0.25 * r, (a[:, 2, 1] - a[:, 1, 2]) / r,
+                             (a[:, 0, 2] - a[:, 2, 0]) / r, (a[:, 1, 0] - a[:, 0, 1]) / r], 1)
+        else:
+            i, j, l = (k - 1), k % 3, (k + 1) % 3
+            r = np.sqrt(1.0 + a[:, i, i] - a[:, j, j] - a[:, l, l]) * 2.0
+            out = np.empty((len(a), 4))
+            out[:, 0] = (a[:, l, j] - a[:, j, l]) / r
+            out[:, 1 + i] = 0.25 * r
+            out[:, 1 + j] = (a[:, j, i] + a[:, i, j]) / r
+            out[:, 1 + l] = (a[:, l, i] + a[:, i, l]) / r
+            q[s] = out
+    q[q[:, 0] < 0] *= -1.0
+    return q / np.linalg.norm(q, axis=1)[:, None]

@@ -30,12 +30,13 @@ class SphereModel:
 
     def kick(self, sim, h):
         st = sim.state
-        K.kick(st.v, st.w, st.F, st.T, st.mass, st.inertia, st.nown, h)
+        K.kick(st.v, st.w, st.F, st.T, st.mass, st.inertia, st.nown, h, sim.prm[K.P_LOCAL],
+               sim.energy)
 
     def kick_drift(self, sim, h, dt, half2):
         st = sim.state
         return K.kick_drift(st.x, st.v, st.w, st.F, st.T, st.mass, st.inertia, st.nown, h, dt,
-                            sim.pairs.x_ref, half2)
+                            sim.pairs.x_ref, half2, sim.prm[K.P_LOCAL], sim.energy)
 
     def advance_block(self, sim, left):
         st, pl, wl = sim.state, sim.pairs, sim.walls
@@ -73,12 +74,14 @@ class EllipsoidModel(SphereModel):
 
     def kick(self, sim, h):
         st = sim.state
-        KE.kick(st.v, st.L, st.w, st.F, st.T, st.mass, st.q, st.ib, st.semi, st.M, st.nown, h)
+        KE.kick(st.v, st.L, st.w, st.F, st.T, st.mass, st.q, st.ib, st.semi, st.M, st.nown, h,
+                sim.prm[K.P_LOCAL], sim.energy)
 
     def kick_drift(self, sim, h, dt, half2):
         st = sim.state
         return KE.kick_drift(st.x, st.v, st.L, st.w, st.F, st.T, st.mass, st.q, st.ib, st.semi,
-                             st.M, st.nown, h, dt, sim.pairs.x_ref, half2)
+                             st.M, st.nown, h, dt, sim.pairs.x_ref, half2, sim.prm[K.P_LOCAL],
+                             sim.energy)
 
     def advance_block(self, sim, left):
         st, pl, wl = sim.state, sim.pairs, sim.walls

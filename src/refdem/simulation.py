@@ -119,7 +119,9 @@ class Simulation:
             except par.DecompositionError as exc:
                 raise cfg.ConfigError(f"{case.source}: {exc}") from None
             if state.get("check", True):
-                overlap = self.walls.first_overlap(x, radius, (semi, q) if ellipsoid else None)
+                # a bed read from a file may press on the walls by its contacts' overlaps
+                overlap = self.walls.first_overlap(x, radius, (semi, q) if ellipsoid else None,
+                                                   state.get("tolerance", 0.0))
                 if overlap is not None:
                     p, wall = overlap
                     raise cfg.ConfigError(

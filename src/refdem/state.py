@@ -258,10 +258,10 @@ class Walls:
             self.n[k, axis] = sign
             self.on[k] = name in present
 
-    def first_overlap(self, x, radius, ellipsoids=None):
-        """``(row, wall name)`` of the first particle that overlaps a wall, or None. Spheres
-        reach ``radius`` from their centre; ellipsoids (``(semi, q)``) their support distance
-        along the wall's normal."""
+    def first_overlap(self, x, radius, ellipsoids=None, tolerance=0.0):
+        """``(row, wall name)`` of the first particle that overlaps a wall by more than
+        ``tolerance`` times its radius, or None. Spheres reach ``radius`` from their centre;
+        ellipsoids (``(semi, q)``) their support distance along the wall's normal."""
         rot = quaternion_to_matrix(ellipsoids[1]) if ellipsoids is not None else None
         for k in range(6):
             if not self.on[k]:
@@ -271,6 +271,6 @@ class Walls:
             if rot is not None:
                 body = np.einsum("nji,j->ni", rot, self.n[k])
                 reach = np.sqrt(np.sum((ellipsoids[0] * body) ** 2, axis=1))
-            if np.any(gap < reach):
+            if np.any(gap < reach - tolerance * radius):
                 return int(np.argmin(gap - reach)), self.names[k]
         return None

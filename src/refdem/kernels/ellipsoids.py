@@ -30,9 +30,9 @@ from .._numba import njit
 from ..physics.ellipsoid import pair_geometry, rotation, shape_matrix, wall_geometry
 from ..physics.hertz_mindlin import contact
 from .spheres import (C_CROSS, C_PAIRS, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, OK, P_DT,
-                      P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU, P_MU_W, P_RSTAR, P_RT,
-                      P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, add_pair_force, check_finite,
-                      record_contact, weights)
+                      P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_LOCAL, P_MU, P_MU_W,
+                      P_RSTAR, P_RT, P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, add_pair_force,
+                      check_finite, damped, record_contact, weights)
 
 
 @njit
@@ -102,26 +102,44 @@ def free_rotation(q, L, ib, i, dt):
 
 
 @njit
-def kick(v, L, w, F, T, mass, q, ib, semi, M, nown, h):
-    """Half kick of the owned particles (v and L), then their angular velocities."""
+def kick(v, L, w, F, T, mass, q, ib, semi, M, nown, h, alpha, energy):
+    """Half kick of the owned particles (v and L), then their angular velocities. With local
+    damping ``alpha > 0`` each component of F and T (global frame) is ``spheres.damped``
+    against v and w first, its work added to ``energy[E_DAMP]``."""
+    e = 0.0
     for i in range(nown):
         im = h / mass[i]
         for a in range(3):
-            v[i, a] += F[i, a] * im
-            L[i, a] += T[i, a] * h
+            f = F[i, a]
+            t = T[i, a]
+            if alpha > 0.0:
+                e += alpha * (abs(f * v[i, a]) + abs(t * w[i, a])) * h
+                f = damped(f, v[i, a], alpha)
+                t = damped(t, w[i, a], alpha)
+            v[i, a] += f * im
+            L[i, a] += t * h
+    energy[E_DAMP] += e
     derive(0, nown, q, L, ib, semi, w, M, True, False)     # q, so M, unchanged
 
 
 @njit
-def kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, h, dt, x_ref, half2):
-    """Half kick, drift and free rotation of the owned particles, then their shape matrices and
-    angular velocities. Returns True when one has moved more than half the skin."""
+def kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, h, dt, x_ref, half2, alpha, energy):
+    """Half kick (as :func:`kick`), drift and free rotation of the owned particles, then their
+    shape matrices and angular velocities. Returns True when one has moved more than half the
+    skin."""
     far = False
+    e = 0.0
     for i in range(nown):
         im = h / mass[i]
         for a in range(3):
-            v[i, a] += F[i, a] * im
-            L[i, a] += T[i, a] * h
+            f = F[i, a]
+            t = T[i, a]
+            if alpha > 0.0:
+                e += alpha * (abs(f * v[i, a]) + abs(t * w[i, a])) * h
+                f = damped(f, v[i, a], alpha)
+                t = damped(t, w[i, a], alpha)
+            v[i, a] += f * im
+            L[i, a] += t * h
             x[i, a] += v[i, a] * dt
         free_rotation(q, L, ib, i, dt)
         d0 = x[i, 0] - x_ref[i, 0]
@@ -129,6 +147,7 @@ def kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, h, dt, x_ref, half2
         d2 = x[i, 2] - x_ref[i, 2]
         if d0 * d0 + d1 * d1 + d2 * d2 > half2:
             far = True
+    energy[E_DAMP] += e
     derive(0, nown, q, L, ib, semi, w, M, True)
     return far
 
@@ -344,8 +363,10 @@ def advance_block(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gra
     """Velocity-Verlet steps of one rank, between rebuilds (see ``spheres.advance_block``)."""
     dt = prm[P_DT]
     half2 = 0.25 * prm[P_SKIN] * prm[P_SKIN]
+    alpha = prm[P_LOCAL]
     for s in range(nsteps):
-        if kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2):
+        if kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2,
+                      alpha, energy):
             counts[C_STATUS] = REBUILD
             return s
         want = record_last and s == nsteps - 1
@@ -354,5 +375,5 @@ def advance_block(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gra
                    stats)
         if counts[C_STATUS] != OK:
             return s
-        kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt)
+        kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, alpha, energy)
     return nsteps

@@ -30,11 +30,11 @@ OK, OVERFLOW, LEFT_DOMAIN, NOT_FINITE, REBUILD, SLOTS_FULL = range(6)
 
 # per-run scalar parameters (a float64 array, indices below)
 (P_DT, P_ESTAR, P_GSTAR, P_ESTAR_W, P_GSTAR_W, P_MU, P_MU_W, P_XI, P_XIT, P_LIMIT, P_SKIN, P_RT,
- P_RT_W, P_RSTAR, P_XIR) = range(15)
+ P_RT_W, P_RSTAR, P_XIR, P_LOCAL) = range(16)
 # P_RSTAR > 0: a fixed Hertz radius for every ellipsoid contact (a test option);
 # P_XIR: the rolling damping ratio of ellipsoid contacts (0: none, docs/refdem.md#the-contact-law
-# as written)
-NPARAM = 15
+# as written); P_LOCAL: Cundall's local damping coefficient (0: none)
+NPARAM = 16
 # energy accumulators
 E_DAMP, E_FRIC, E_ELASTIC = range(3)
 # counts: touching pairs, wall contacts, status, particle, cross-rank touching pairs
@@ -589,34 +589,67 @@ def force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s
 
 
 @exact_njit
-def kick(v, w, F, T, mass, inertia, nown, h):
-    """Half (or whole) kick of the owned particles: v += F/m h, w += T/I h (spheres: no
-    gyroscopic term)."""
-    for i in range(nown):
-        im = h / mass[i]
-        ii = h / inertia[i]
-        for a in range(3):
-            v[i, a] += F[i, a] * im
-            w[i, a] += T[i, a] * ii
+def damped(f, v, alpha):
+    """Cundall's local non-viscous damping of one component of a particle's total force (or
+    torque) ``f`` against its velocity (angular velocity) ``v``: ``f (1 - alpha sign(f v))``,
+    so the force is weakened while it does work and strengthened while it brakes; unchanged
+    when ``f`` or ``v`` is zero (a particle at rest, or one in free flight)."""
+    s = f * v
+    if s > 0.0:
+        return f * (1.0 - alpha)
+    if s < 0.0:
+        return f * (1.0 + alpha)
+    return f
 
 
 @exact_njit
-def kick_drift(x, v, w, F, T, mass, inertia, nown, h, dt, x_ref, half2):
-    """A half kick then a drift of the owned particles, in one pass. Returns True when one has
-    moved more than half the skin (``half2`` is its square) since the last rebuild."""
-    far = False
+def kick(v, w, F, T, mass, inertia, nown, h, alpha, energy):
+    """Half (or whole) kick of the owned particles: v += F/m h, w += T/I h (spheres: no
+    gyroscopic term). With local damping ``alpha > 0`` each component of F and T is
+    :func:`damped` first and the work it removes (``alpha |f v| h``) is added to
+    ``energy[E_DAMP]``."""
+    e = 0.0
     for i in range(nown):
         im = h / mass[i]
         ii = h / inertia[i]
         for a in range(3):
-            v[i, a] += F[i, a] * im
-            w[i, a] += T[i, a] * ii
+            f = F[i, a]
+            t = T[i, a]
+            if alpha > 0.0:
+                e += alpha * (abs(f * v[i, a]) + abs(t * w[i, a])) * h
+                f = damped(f, v[i, a], alpha)
+                t = damped(t, w[i, a], alpha)
+            v[i, a] += f * im
+            w[i, a] += t * ii
+    energy[E_DAMP] += e
+
+
+@exact_njit
+def kick_drift(x, v, w, F, T, mass, inertia, nown, h, dt, x_ref, half2, alpha, energy):
+    """A half kick (as :func:`kick`) then a drift of the owned particles, in one pass. Returns
+    True when one has moved more than half the skin (``half2`` is its square) since the last
+    rebuild."""
+    far = False
+    e = 0.0
+    for i in range(nown):
+        im = h / mass[i]
+        ii = h / inertia[i]
+        for a in range(3):
+            f = F[i, a]
+            t = T[i, a]
+            if alpha > 0.0:
+                e += alpha * (abs(f * v[i, a]) + abs(t * w[i, a])) * h
+                f = damped(f, v[i, a], alpha)
+                t = damped(t, w[i, a], alpha)
+            v[i, a] += f * im
+            w[i, a] += t * ii
             x[i, a] += v[i, a] * dt
         d0 = x[i, 0] - x_ref[i, 0]
         d1 = x[i, 1] - x_ref[i, 1]
         d2 = x[i, 2] - x_ref[i, 2]
         if d0 * d0 + d1 * d1 + d2 * d2 > half2:
             far = True
+    energy[E_DAMP] += e
     return far
 
 
@@ -645,8 +678,10 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
     step has drifted positions and no forces yet."""
     dt = prm[P_DT]
     half2 = 0.25 * prm[P_SKIN] * prm[P_SKIN]
+    alpha = prm[P_LOCAL]
     for s in range(nsteps):
-        if kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2):
+        if kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, alpha,
+                      energy):
             counts[C_STATUS] = REBUILD
             return s
         want = record_last and s == nsteps - 1
@@ -654,7 +689,7 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
                    walls_p, walls_n, F, T, prm, energy, want, rec, rec_w, counts)
         if counts[C_STATUS] != OK:
             return s
-        kick(v, w, F, T, mass, inertia, nown, 0.5 * dt)
+        kick(v, w, F, T, mass, inertia, nown, 0.5 * dt, alpha, energy)
     return nsteps
 
 
