@@ -31,6 +31,8 @@ SCHEMA_VERSION = 2
 DATASETS = {"ids": (), "radius": (), "x": (3,), "v": (3,), "w": (3,), "whist": (6, 3),
             "F": (3,), "T": (3,), "slots": None, "energy": None}
 ELLIPSOID_DATASETS = {"semi": (3,), "q": (4,), "L": (3,)}
+# the walls' positions and speeds (moving walls; absent from files of earlier versions)
+WALL_DATASETS = {"wall_p": (6, 3), "wall_speed": (6,)}
 
 
 @dataclass
@@ -52,7 +54,8 @@ class Checkpoint:
 
     def state(self):
         """The ``state=`` of a :class:`~refdem.Simulation` continuing from here."""
-        state = {k: v for k, v in self.arrays.items() if k not in ("ids", "energy")}
+        state = {k: v for k, v in self.arrays.items()
+                 if k not in ("ids", "energy", *WALL_DATASETS)}
         state["gid"] = self.arrays["ids"]
         state["check"] = False
         return state
@@ -127,6 +130,8 @@ def _read(p, f, h5py):
     present = [k for k in ELLIPSOID_DATASETS if k in f]
     if present:                        # ellipsoids: all three or none
         names.update(ELLIPSOID_DATASETS)
+    if any(k in f for k in WALL_DATASETS):
+        names.update(WALL_DATASETS)
     arrays = {}
     for name in names:
         if name not in f:
@@ -152,6 +157,8 @@ def _read(p, f, h5py):
             want = (arrays["slots"].shape[0], 5) if arrays["slots"].ndim == 2 else (0, 5)
         elif name == "energy":
             want = (3,)
+        elif name in WALL_DATASETS:
+            want = WALL_DATASETS[name]
         if arrays[name].shape != want:
             _fail(p, f"dataset '{name}' has shape {arrays[name].shape}, expected {want}")
         if not np.all(np.isfinite(arrays[name])):
@@ -202,7 +209,8 @@ def check_case(ck: Checkpoint, case, overrides=False):
                  f"{case.particles.shape!r}, expected the checkpoint's shape")
     count = ck.case_count if ck.case_count is not None else ck.n
     ids = ck.arrays["ids"]
-    if count != case.particles.count or ids.max() > case.particles.count:
+    bed = case.particles.source is not None          # the particles of a file, its ids
+    if count != case.particles.count or (not bed and ids.max() > case.particles.count):
         trimmed = f" (of {count} before [trim])" if count != ck.n else ""
         _fail(p, f"holds {ck.n} particles{trimmed}, but {src} has [particles] count = "
                  f"{case.particles.count}, expected the same count")
@@ -217,13 +225,21 @@ def check_case(ck: Checkpoint, case, overrides=False):
                      f"same material ({hint})")
     from . import placement
 
-    radius = placement.radii(case, np.random.default_rng(case.particles.seed))[ids - 1]
-    if ck.ellipsoid:
-        ba, ca = case.particles.aspect
-        want, got, what = radius[:, None] * np.array([1.0, ba, ca]), ck.arrays["semi"], \
-            "semi-axes"
+    if bed:
+        start = placement.bed_state(case)
+        order = np.argsort(start["gid"])
+        rows = order[np.searchsorted(start["gid"], ids, sorter=order).clip(0, len(order) - 1)]
+        if not np.array_equal(start["gid"][rows], ids):
+            _fail(p, f"holds particle ids that {case.particles.source} does not, expected the "
+                     f"bed's particles ({hint})")
+        sizes = start["semi"] if ck.ellipsoid else start["radius"]
+        want = sizes[rows]
     else:
-        want, got, what = radius, ck.arrays["radius"], "radius"
+        radius = placement.radii(case, np.random.default_rng(case.particles.seed))[ids - 1]
+        want = radius[:, None] * np.array([1.0, *case.particles.aspect]) if ck.ellipsoid \
+            else radius
+    got, what = (ck.arrays["semi"], "semi-axes") if ck.ellipsoid else \
+        (ck.arrays["radius"], "radius")
     bad = ~np.isclose(got, want, rtol=1e-12, atol=0.0)
     if bad.ndim > 1:
         bad = bad.any(axis=1)
@@ -234,7 +250,8 @@ def check_case(ck: Checkpoint, case, overrides=False):
                  f"particles differ); expected the case's particles ({hint})")
 
 
-def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, overwrite=False):
+def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, walls=None,
+          overwrite=False):
     """Write a checkpoint (rank 0; ``rows`` in id order as ``save_checkpoint`` gathers them, in
     :data:`refdem.state.CHECKPOINT`'s columns)
     through an atomic output: a failed or interrupted write leaves no file under ``path``."""
@@ -263,6 +280,8 @@ def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, overwri
         if ellipsoid:
             for name in ("semi", "q", "L"):
                 f[name] = rows[:, c[name]]
+        if walls is not None:
+            f["wall_p"], f["wall_speed"] = walls
     return Path(path)
 
 
@@ -287,8 +306,9 @@ def save(sim, path, overwrite=False):
         if sim.rank == 0:
             rows = rows[np.argsort(rows[:, 0], kind="stable")]
             slots = slots[np.lexsort((slots[:, 1], slots[:, 0]))]
+            walls = (sim.walls.p, sim.walls.arrays.speed) if sim.walls.moving else None
             write(p, sim.step, sim.time, sim.case, sim.size, rows, slots, energy,
-                  st.ellipsoid, overwrite=overwrite)
+                  st.ellipsoid, walls, overwrite=overwrite)
     return p
 
 
@@ -309,5 +329,9 @@ def resume(cls, path, case, overrides=False, **kwargs):
     if sim.rank == 0:
         sim.energy[:] = ck.arrays["energy"]
     sim.step, sim.time = ck.step, ck.time
+    if "wall_p" in ck.arrays and sim.walls.moving:   # where the moving walls had got to
+        sim.walls.p[:] = ck.arrays["wall_p"]
+        sim.walls.arrays.speed[:] = ck.arrays["wall_speed"]
+        sim.rebuild()                                 # the wall masks, for the walls' places
     sim.last_rows = output_rows(sim)
     return sim

@@ -108,6 +108,20 @@ class TrimConfig:
 
 
 @dataclass(frozen=True)
+class WallMotion:
+    """``[walls."z+"]``: how one wall of the container moves, along its inward normal. ``mode``
+    "velocity": ``table`` gives its speed (m/s, positive into the sample); "stress": ``table``
+    gives the normal stress (Pa, compression positive) a servo holds, moving the wall at most
+    ``max_speed``, correcting ``gain`` of the stress error per step. A table is ((t, value),
+    ...), linear between its points and held beyond them."""
+    name: str
+    mode: str
+    table: tuple
+    gain: float = 0.25
+    max_speed: float = 0.01
+
+
+@dataclass(frozen=True)
 class Case:
     material: MaterialConfig
     particles: ParticlesConfig
@@ -118,6 +132,7 @@ class Case:
     trim: TrimConfig | None = None
     parallel: ParallelConfig = field(default_factory=ParallelConfig)
     source: str = "<dict>"
+    walls: tuple = ()           # WallMotion of the walls that move
 
 
 def _err(src, key, msg):
@@ -312,6 +327,51 @@ def read_bed(src, path, frame=-1, fmt=None, options=None):
         _err(src, "particles.from", f"= {path!r} cannot be read: {exc}")
 
 
+def _table_of(src, key, value, what):
+    """A number, or [[t, value], ...] with ascending times: ((t, value), ...)."""
+    if _is_number(value):
+        value = [[0.0, value]]
+    if not (isinstance(value, list) and value and all(
+            isinstance(row, list) and len(row) == 2 and all(map(_is_number, row))
+            for row in value)):
+        _err(src, key, f"= {value!r}: expected a number ({what}) or a table [[t, value], ...]")
+    table = tuple((float(t), float(v)) for t, v in value)
+    if not all(map(math.isfinite, (x for row in table for x in row))):
+        _err(src, key, f"= {value!r}: expected finite numbers")
+    if any(b[0] <= a[0] for a, b in zip(table, table[1:])):
+        _err(src, key, f"= {value!r}: the times must ascend")
+    return table
+
+
+def _wall_motions(src, data, container):
+    """[walls."name"] tables: each present wall that moves, with a velocity or a stress."""
+    if not isinstance(data, dict):
+        _err(src, "walls", "must be a table of walls, e.g. [walls.\"z+\"]")
+    out = []
+    for name, spec in data.items():
+        key = f"walls.{name}"
+        if name not in WALL_NAMES:
+            _err(src, key, f"is not a wall, expected one of {', '.join(WALL_NAMES)}")
+        if name not in container.walls:
+            _err(src, key, f"moves a wall the container does not have (container.walls = "
+                           f"{list(container.walls)})")
+        w = _Section(src, key, spec, WallMotion)
+        kinds = [k for k in ("velocity", "stress") if k in w.data]
+        if len(kinds) != 1:
+            _err(src, key, "needs one of velocity = (m/s, into the sample) or stress = (Pa, "
+                           "compression positive)")
+        mode = kinds[0]
+        table = _table_of(src, f"{key}.{mode}", w.data.pop(mode),
+                          "m/s" if mode == "velocity" else "Pa")
+        gain = w.take("gain", float, check=lambda v: 0 < v <= 1, what="in (0, 1]")
+        vmax = w.take("max_speed", float, check=lambda v: v > 0, what="> 0 (m/s)")
+        if mode == "velocity" and ("gain" in spec or "max_speed" in spec):
+            _err(src, key, "gain and max_speed belong to a servo wall (stress = ...)")
+        w.done()
+        out.append(WallMotion(name, mode, table, gain, vmax))
+    return tuple(out)
+
+
 def from_dict(data: dict, source="<dict>") -> Case:
     src = source
     top = _Section(src, "", data)
@@ -442,11 +502,13 @@ def from_dict(data: dict, source="<dict>") -> Case:
         trim = TrimConfig(height=t.take("height", float, check=pos, what="> 0 (m)"),
                           settle=t.take("settle", bool))
         t.done()
+    walls = _wall_motions(src, top.data.pop("walls", {}), container)
     top.done()
     if material.rolling_damping > 0 and particles.shape != "ellipsoid":
         _err(src, "material.rolling_damping", "applies to ellipsoid contacts only "
                                                "(particles.shape = \"ellipsoid\")")
-    return Case(material, particles, container, run, output, grid, trim, parallel, source)
+    return Case(material, particles, container, run, output, grid, trim, parallel, source,
+                walls)
 
 
 def load(path) -> Case:

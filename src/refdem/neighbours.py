@@ -95,7 +95,8 @@ class PairList:
                         st.hist_gid, st.hist_s)
         st.resize_forces()
         self.near = np.zeros(nown, np.int64)
-        K.wall_masks(st.x, st.radius, nown, skin, walls.p, walls.n, walls.on, self.near)
+        K.wall_masks(st.x, st.radius, nown, skin, walls.arrays, self.near)
+        walls.arrays.travel[:] = 0.0
         self.x_ref = st.x[:nown].copy()
         if len(self.rec_w.a) < 6 * nown:
             self.rec_w = _record(6 * nown + 64)

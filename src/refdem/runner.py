@@ -75,7 +75,7 @@ class Runner:
                 check_outputs(out, sim.overwrite)
                 if case.output.every > 0 and case.output.frames:
                     writer = sg.FrameWriter(out / "frames.h5", overwrite=sim.overwrite)
-        log = {"energy": [], "grid": []}
+        log = {"energy": [], "grid": [], "walls": []}
         t0 = time.perf_counter()
         self._t0, self._step0 = t0, sim.step
         last_log = t0
@@ -104,7 +104,7 @@ class Runner:
                         if checkpoints.due(sim.step):
                             sim.save_checkpoint(out / "checkpoint.h5", overwrite=True)
                         if sim.step % r.check_every == 0 or sim.step - begin >= limit:
-                            rms, worst = self._log_energy(log["energy"])
+                            rms, worst = self._log_energy(log)
                             if r.until_rest and rms < r.rest_speed and worst < r.rest_force:
                                 at_rest = True
                                 break
@@ -160,13 +160,15 @@ class Runner:
         if sim.case.output.blocks:
             sim.write_blocks(sim.out_dir / "blocks" / f"blocks_{sim.step:09d}.vtu")
 
-    def _log_energy(self, energy_log):
-        """The rest measures and energies now, appended to the energy log; (rms, worst)."""
+    def _log_energy(self, log):
+        """The rest measures and energies now, appended to the energy log, and the walls' rows
+        to the walls' log; (rms, worst)."""
         sim = self.sim
         rms, worst = sim.rest_measures()
         e = sim.energies()
         e.update(step=sim.step, time=sim.time, rms_speed=rms, max_unbalanced=worst)
-        energy_log.append(e)
+        log["energy"].append(e)
+        log["walls"].extend(sim.wall_rows())
         return rms, worst
 
     def _final_outputs(self, log, at_rest, rms, worst, wall):
@@ -189,6 +191,8 @@ class Runner:
         with par.collective(sim.comm):
             if root:
                 writers.write_csv(out / "energy.csv", log["energy"], sim.overwrite)
+                if log["walls"]:
+                    writers.write_csv(out / "walls.csv", log["walls"], sim.overwrite)
                 writers.write_csv(out / "grid_stress.csv",
                                   [row for rows in log["grid"] for row in rows], sim.overwrite)
                 field.to_vtk(out / "grid_stress.vti", overwrite=sim.overwrite)

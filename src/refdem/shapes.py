@@ -25,7 +25,7 @@ class SphereModel:
     def force_step(self, sim, record):
         st, pl, wl = sim.state, sim.pairs, sim.walls
         K.force_step(st.x, st.v, st.w, st.radius, st.mass, sim.gravity, st.nown, pl.proc,
-                     pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.p, wl.n, st.F, st.T,
+                     pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.arrays, st.F, st.T,
                      sim.prm, sim.energy, record, pl.rec, pl.rec_w, sim.counts)
 
     def kick(self, sim, h):
@@ -42,8 +42,9 @@ class SphereModel:
         st, pl, wl = sim.state, sim.pairs, sim.walls
         return K.advance_block(
             left, st.x, st.v, st.w, st.radius, st.mass, st.inertia, sim.gravity, st.nown,
-            pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.p, wl.n, st.F, st.T,
-            pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w, sim.counts, True)
+            pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.arrays, st.F, st.T,
+            pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w, sim.counts, True, sim.step,
+            wl.moving)
 
     def forward_orientations(self, sim, exchange, idx):
         """Ghost orientations after a ghost update: spheres have none."""
@@ -69,7 +70,7 @@ class EllipsoidModel(SphereModel):
         st, pl, wl = sim.state, sim.pairs, sim.walls
         KE.force_step(st.x, st.v, st.w, st.M, st.semi, st.radius, st.mass, st.inertia,
                       sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
-                      st.whist, wl.p, wl.n, st.F, st.T, sim.prm, sim.energy, record, pl.rec,
+                      st.whist, wl.arrays, st.F, st.T, sim.prm, sim.energy, record, pl.rec,
                       pl.rec_w, sim.counts, sim.stats)
 
     def kick(self, sim, h):
@@ -88,8 +89,8 @@ class EllipsoidModel(SphereModel):
         return KE.advance_block(
             left, st.x, st.v, st.w, st.L, st.q, st.ib, st.M, st.semi, st.radius, st.mass,
             st.inertia, sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
-            st.whist, wl.p, wl.n, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w,
-            sim.counts, sim.stats, True)
+            st.whist, wl.arrays, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w,
+            sim.counts, sim.stats, True, sim.step, wl.moving)
 
     def forward_orientations(self, sim, exchange, idx):
         """The ghosts' orientations from their owners, and their derived rotation columns."""

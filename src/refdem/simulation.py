@@ -97,7 +97,7 @@ class Simulation:
             self.material = Material(m.youngs_modulus, m.poisson_ratio, m.density, m.friction)
             self.r_max = float(radius.max())
             c = case.container
-            self.walls = Walls(c.lo, c.hi, cfg.WALL_NAMES, c.walls)
+            self.walls = Walls(c.lo, c.hi, cfg.WALL_NAMES, c.walls, case.walls)
             self.prm = pack_params(case, radius)
             self.rayleigh = rayleigh_time(radius.min(), self.material)
             # a particle further than this outside the container has left the domain
@@ -160,6 +160,7 @@ class Simulation:
         self.last_rows = None
         if state.get("F") is None:
             self._force(True)            # forces of the initial state
+            self._move_walls_next()
         self.last_rows = observe.output_rows(self)
 
     @classmethod
@@ -219,6 +220,11 @@ class Simulation:
             raise RunError(f"step {self.step}: a particle is outside the cell grid")
         self.rebuilds += 1
 
+    def rebuild(self):
+        """A new pair list and wall masks now (the trajectory does not depend on when lists
+        are built; collective)."""
+        self._rebuild()
+
     def _forward(self):
         """This step's positions and velocities of the ghosts, from their owners."""
         d, st = self.dom, self.state
@@ -245,6 +251,41 @@ class Simulation:
         self.model.force_step(self, record)
         self.cross_pair_steps += int(self.counts[K.C_CROSS])
         self._collective_status(int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
+
+    def _move_walls_next(self):
+        """The moving walls' speeds for the next step, from this step's wall sums (every rank's,
+        added) and the time (the compiled one-rank loop does the same between its steps)."""
+        if self.walls.moving:
+            if self.size > 1:
+                self.dom.allreduce_sum(self.walls.arrays.sums)
+            K.wall_speeds(self.walls.arrays, self.step * self.prm[K.P_DT], self.prm[K.P_DT])
+
+    def wall_rows(self) -> list:
+        """One row per wall of the container: its position along its axis (m), speed into the
+        sample (m/s), the force it applies to the particles (N), its area (m^2), the normal
+        stress it applies (Pa, compression positive), the servo's target (Pa) and its contact
+        count, at the last step (collective)."""
+        wl = self.walls
+        wa = wl.arrays
+        sums = wa.sums.copy()
+        if self.size > 1 and not wl.moving:     # a moving wall's sums are already every rank's
+            self.dom.allreduce_sum(sums)
+        rows = []
+        t = self.step * self.prm[K.P_DT]
+        for k, name in enumerate(wl.names):
+            if not wl.on[k]:
+                continue
+            axis = k // 2
+            area = wl.area(k)
+            fn = float(sums[k, :3] @ wl.n[k])
+            target = float(K.table_value(t, wa.tt[k], wa.tv[k], wa.tn[k])) \
+                if wa.mode[k] == K.SERVO else float("nan")
+            rows.append({"step": self.step, "time": self.time, "wall": name,
+                         "position": float(wl.p[k, axis]), "speed": float(wa.speed[k]),
+                         "fx": float(sums[k, 0]), "fy": float(sums[k, 1]),
+                         "fz": float(sums[k, 2]), "area": area, "stress": fn / area,
+                         "target": target, "contacts": int(round(sums[k, K.W_COUNT]))})
+        return rows
 
     def _collective_status(self, code, i):
         """Every rank learns of a failure on any rank and raises the same RunError."""
@@ -293,12 +334,16 @@ class Simulation:
                 if self.counts[K.C_STATUS] == K.REBUILD:
                     self._rebuild()
                     self._force(left == 0)
+                    self._move_walls_next()
                 else:
                     self._collective_status(int(self.counts[K.C_STATUS]),
                                             int(self.counts[K.C_PARTICLE]))
             else:
                 t0 = time.perf_counter()
                 far = model.kick_drift(self, 0.5 * dt, dt, half2)
+                if self.walls.moving and K.move_walls(self.walls.arrays, dt) > 0.5 * \
+                        self.prm[K.P_SKIN]:
+                    far = True                  # the same on every rank
                 self.step += 1
                 left -= 1
                 t1 = time.perf_counter()
@@ -318,6 +363,7 @@ class Simulation:
                     t2 = time.perf_counter()
                     self.timing["comm"] += t2 - t1
                 model.force_step(self, left == 0)
+                self._move_walls_next()
                 self.cross_pair_steps += int(self.counts[K.C_CROSS])
                 pending = (int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
                 self.timing["compute"] += (t1 - t0) + (time.perf_counter() - t2)

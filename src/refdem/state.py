@@ -14,6 +14,7 @@ import numpy as np
 from stressgrid import quaternion_to_matrix
 
 from .kernels import ellipsoids as KE
+from .kernels import spheres as K
 
 __all__ = ["Layout", "OWNED", "GHOST", "CHECKPOINT", "ParticleState"]
 
@@ -244,9 +245,12 @@ WALL_AXES = {"x-": (0, 1.0), "x+": (0, -1.0), "y-": (1, 1.0), "y+": (1, -1.0), "
 
 class Walls:
     """The container's six planes (``p`` a point, ``n`` the inward normal, ``on`` which are
-    walls), its box ``lo``/``hi`` and the walls' names, in :data:`WALL_AXES` order."""
+    walls), its box ``lo``/``hi`` as the case gives it and the walls' names, in
+    :data:`WALL_AXES` order; ``arrays``, the :data:`kernels.spheres.WallArrays` the kernels
+    read and move (``p`` is its array: a moving wall's point moves), set up from the case's
+    wall motions (:class:`refdem.config.WallMotion`)."""
 
-    def __init__(self, lo, hi, names, present):
+    def __init__(self, lo, hi, names, present, motions=()):
         self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
         self.p = np.zeros((6, 3))
         self.n = np.zeros((6, 3))
@@ -257,6 +261,35 @@ class Walls:
             self.p[k] = self.lo if sign > 0 else self.hi
             self.n[k, axis] = sign
             self.on[k] = name in present
+        self.motions = {m.name: m for m in motions}
+        width = max([len(m.table) for m in motions] + [1])
+        mode = np.zeros(6, np.int64)
+        tt, tv = np.zeros((6, width)), np.zeros((6, width))
+        tn = np.ones(6, np.int64)
+        gain, vmax = np.zeros(6), np.zeros(6)
+        for m in motions:
+            k = self.names.index(m.name)
+            mode[k] = K.MOVING if m.mode == "velocity" else K.SERVO
+            tn[k] = len(m.table)
+            tt[k, :tn[k]], tv[k, :tn[k]] = np.asarray(m.table, float).T
+            gain[k], vmax[k] = m.gain, m.max_speed
+        self.moving = bool(motions)
+        self.arrays = K.WallArrays(self.p, self.n, self.on, np.zeros(6), mode, tt, tv, tn, gain,
+                                   vmax, np.zeros(6), np.zeros((6, 5)))
+
+    def box(self):
+        """The box (lo, hi) the walls enclose now (m)."""
+        lo = np.array([self.p[2 * a, a] for a in range(3)])
+        hi = np.array([self.p[2 * a + 1, a] for a in range(3)])
+        return lo, hi
+
+    def area(self, k):
+        """The area (m^2) of wall ``k``'s face of the box now."""
+        return float(K.wall_area(self.p, k))
+
+    def stresses(self):
+        """The normal stress (Pa, compression positive) each wall applied at the last step."""
+        return np.array([K.wall_stress(self.arrays, k) for k in range(6)])
 
     def first_overlap(self, x, radius, ellipsoids=None, tolerance=0.0):
         """``(row, wall name)`` of the first particle that overlaps a wall by more than

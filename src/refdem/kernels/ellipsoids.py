@@ -32,7 +32,8 @@ from ..physics.hertz_mindlin import contact
 from .spheres import (C_CROSS, C_PAIRS, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, OK, P_DT,
                       P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_LOCAL, P_MU, P_MU_W,
                       P_RSTAR, P_RT, P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, add_pair_force,
-                      check_finite, damped, record_contact, weights)
+                      check_finite, damped, move_walls, record_contact, wall_speeds, wall_sum,
+                      weights)
 
 
 @njit
@@ -273,9 +274,13 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
 
 
 @njit
-def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, walls_n, F, T, prm,
-                energy, record, rec_w, counts):
-    """Contacts of the owned ellipsoids with the walls in their masks (closed form)."""
+def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, prm, energy,
+                record, rec_w, counts):
+    """Contacts of the owned ellipsoids with the walls in their masks (closed form); moving
+    walls and the walls' sums as in ``spheres.wall_forces``."""
+    walls_p, walls_n, sums = wa.p, wa.n, wa.sums
+    sums[:] = 0.0
+    estar_w = prm[P_ESTAR_W]
     dt = prm[P_DT]
     limit = prm[P_LIMIT] > 0.5
     fixed_r = prm[P_RSTAR]
@@ -311,6 +316,10 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, wal
             u0 = -(v[i, 0] + w[i, 1] * la2 - w[i, 2] * la1)
             u1 = -(v[i, 1] + w[i, 2] * la0 - w[i, 0] * la2)
             u2 = -(v[i, 2] + w[i, 0] * la1 - w[i, 1] * la0)
+            if wa.speed[k] != 0.0:               # the wall's velocity, along its normal m
+                u0 += wa.speed[k] * m0
+                u1 += wa.speed[k] * m1
+                u2 += wa.speed[k] * m2
             f0, f1, f2, s0, s1, s2, fn, ed, ef, ee = contact(
                 d, -m0, -m1, -m2, u0, u1, u2, whist[i, k, 0], whist[i, k, 1], whist[i, k, 2],
                 rad, prm[P_ESTAR_W], prm[P_GSTAR_W], prm[P_RT_W], mass[i], prm[P_MU_W],
@@ -327,6 +336,8 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, wal
             T[i, 0] += la1 * f2 - la2 * f1
             T[i, 1] += la2 * f0 - la0 * f2
             T[i, 2] += la0 * f1 - la1 * f0
+            wall_sum(sums, k, f0, f1, f2, 2.0 * estar_w * math.sqrt(rad * d), mass[i], prm[P_XI],
+                     dt)
             if xir > 0.0:
                 eta = xir * 2.0 * math.sqrt(2.0 * prm[P_ESTAR_W] * math.sqrt(rad * d) * rad * rad *
                                             inertia[i])
@@ -346,34 +357,38 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, wal
 
 @njit
 def force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-               nb_s, near, whist, walls_p, walls_n, F, T, prm, energy, record, rec, rec_w, counts,
+               nb_s, near, whist, wa, F, T, prm, energy, record, rec, rec_w, counts,
                stats):
     """All forces and torques of the owned ellipsoids; the status in ``counts``."""
     pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
                 nb_s, F, T, prm, energy, record, rec, counts, stats)
-    wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, walls_p, walls_n, F, T, prm,
-                energy, record, rec_w, counts)
+    wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, prm, energy, record,
+                rec_w, counts)
     check_finite(F, T, nown, counts)
 
 
 @njit
 def advance_block(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gravity, nown, proc,
-                  row_start, nb_j, nb_s, near, whist, walls_p, walls_n, F, T, x_ref, prm, energy,
-                  rec, rec_w, counts, stats, record_last):
+                  row_start, nb_j, nb_s, near, whist, wa, F, T, x_ref, prm, energy, rec, rec_w,
+                  counts, stats, record_last, step0, moving):
     """Velocity-Verlet steps of one rank, between rebuilds (see ``spheres.advance_block``)."""
     dt = prm[P_DT]
     half2 = 0.25 * prm[P_SKIN] * prm[P_SKIN]
     alpha = prm[P_LOCAL]
     for s in range(nsteps):
-        if kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2,
-                      alpha, energy):
+        far = kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2,
+                         alpha, energy)
+        if moving and move_walls(wa, dt) > 0.5 * prm[P_SKIN]:
+            far = True
+        if far:
             counts[C_STATUS] = REBUILD
             return s
         want = record_last and s == nsteps - 1
         force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                   nb_s, near, whist, walls_p, walls_n, F, T, prm, energy, want, rec, rec_w, counts,
-                   stats)
+                   nb_s, near, whist, wa, F, T, prm, energy, want, rec, rec_w, counts, stats)
         if counts[C_STATUS] != OK:
             return s
+        if moving:
+            wall_speeds(wa, (step0 + s + 1) * dt, dt)
         kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, alpha, energy)
     return nsteps

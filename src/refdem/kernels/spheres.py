@@ -46,6 +46,17 @@ NCOUNTS = 5
 # contact ``point`` and the ``force`` on ``a``
 Record = namedtuple("Record", "a b point force")
 
+# the six box walls, in ``state.WALL_AXES`` order (a named tuple of arrays, as numba takes it):
+# ``p`` a point and ``n`` the inward unit normal of each plane, ``on`` which are walls; their
+# motion: ``speed`` along ``n`` now (m/s), ``mode`` (FIXED, MOVING: ``speed`` from the table
+# (``tt``, ``tv``, ``tn`` points) of time; SERVO: the table gives the target normal stress and
+# the speed follows it), the servo's ``gain`` and ``vmax``; ``travel`` since the last list
+# build; ``sums`` of this step's wall contacts: the force on the particles (3), the normal force
+# one step at unit speed adds (``wall_sum``), their count
+WallArrays = namedtuple("WallArrays", "p n on speed mode tt tv tn gain vmax travel sums")
+FIXED, MOVING, SERVO = range(3)
+W_FX, W_FY, W_FZ, W_STIFF, W_COUNT = range(5)
+
 # the forward half-shell of neighbour cells (row 0 unused: the cell itself)
 SHELL = np.array([(0, 0, 0)] + [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
                                 for dz in (-1, 0, 1) if (dx, dy, dz) > (0, 0, 0)], np.int64)
@@ -216,12 +227,14 @@ def slots_to_list(nown, gid, row_start, nb_j, nb_s, hist_n, hist_gid, hist_s):
 
 
 @njit
-def wall_masks(x, radius, nown, skin, walls_p, walls_n, walls_on, near):
-    """For each owned particle, the walls it can reach before the next rebuild (a bit mask)."""
+def wall_masks(x, radius, nown, skin, wa, near):
+    """For each owned particle, the walls it can reach before the next rebuild (a bit mask):
+    within the skin, which particles and walls each use up to half of before a rebuild."""
+    walls_p, walls_n = wa.p, wa.n
     for i in range(nown):
         mask = 0
         for k in range(walls_p.shape[0]):
-            if walls_on[k]:
+            if wa.on[k]:
                 dist = (x[i, 0] - walls_p[k, 0]) * walls_n[k, 0] + \
                     (x[i, 1] - walls_p[k, 1]) * walls_n[k, 1] + \
                     (x[i, 2] - walls_p[k, 2]) * walls_n[k, 2]
@@ -500,9 +513,14 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
 
 
 @njit
-def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T, prm, energy,
-                record, rec_w, counts):
-    """Contacts of the owned particles with the walls in their masks, added in wall order."""
+def wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy, record, rec_w,
+                counts):
+    """Contacts of the owned particles with the walls in their masks, added in wall order; a
+    moving wall's speed enters the contacts' relative velocity; ``wa.sums`` gets each wall's
+    sums of this step."""
+    walls_p, walls_n, sums = wa.p, wa.n, wa.sums
+    sums[:] = 0.0
+    estar_w = prm[P_ESTAR_W]
     dt = prm[P_DT]
     limit = prm[P_LIMIT] > 0.5
     nwall = 0
@@ -536,8 +554,15 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T
             vi0 = v[i, 0] + (w[i, 1] * n2 - w[i, 2] * n1) * li
             vi1 = v[i, 1] + (w[i, 2] * n0 - w[i, 0] * n2) * li
             vi2 = v[i, 2] + (w[i, 0] * n1 - w[i, 1] * n0) * li
+            u0 = -vi0
+            u1 = -vi1
+            u2 = -vi2
+            if wa.speed[k] != 0.0:               # the wall's velocity, along its normal m
+                u0 += wa.speed[k] * m0
+                u1 += wa.speed[k] * m1
+                u2 += wa.speed[k] * m2
             f0, f1, f2, s0, s1, s2, fn, ed, ef, ee = contact(
-                d, n0, n1, n2, -vi0, -vi1, -vi2, whist[i, k, 0], whist[i, k, 1],
+                d, n0, n1, n2, u0, u1, u2, whist[i, k, 0], whist[i, k, 1],
                 whist[i, k, 2], radius[i], prm[P_ESTAR_W], prm[P_GSTAR_W], prm[P_RT_W], mass[i],
                 prm[P_MU_W], prm[P_XI], prm[P_XIT], dt, limit, record)
             whist[i, k, 0] = s0
@@ -552,6 +577,8 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T
             T[i, 0] += li * (n1 * f2 - n2 * f1)
             T[i, 1] += li * (n2 * f0 - n0 * f2)
             T[i, 2] += li * (n0 * f1 - n1 * f0)
+            wall_sum(sums, k, f0, f1, f2, 2.0 * estar_w * math.sqrt(radius[i] * d), mass[i],
+                     prm[P_XI], dt)
             if record:
                 record_contact(rec_w, nwall, i, k, x[i, 0] + li * n0,
                                x[i, 1] + li * n1, x[i, 2] + li * n2, f0, f1, f2)
@@ -561,6 +588,87 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T
     if record:
         energy[E_ELASTIC] += e_el
     counts[C_WALLS] = nwall
+
+
+@njit
+def wall_sum(sums, k, f0, f1, f2, kn, mass, xi, dt):
+    """One wall contact into its wall's sums: the force on the particle, and the normal force
+    that one step of the wall at unit speed adds to it: ``k_n dt`` by the overlap (``k_n`` the
+    stiffness dF/d(overlap)) plus ``c_n`` by the damping (``c_n = 2 xi sqrt(m k_n)``)."""
+    sums[k, W_FX] += f0
+    sums[k, W_FY] += f1
+    sums[k, W_FZ] += f2
+    sums[k, W_STIFF] += kn * dt + 2.0 * xi * math.sqrt(mass * kn)
+    sums[k, W_COUNT] += 1.0
+
+
+@njit
+def table_value(t, tt, tv, n):
+    """A piecewise-linear table of ``n`` points (``tt`` times, ascending; ``tv`` values) at
+    time ``t``: held at its first and last value outside them."""
+    if t <= tt[0] or n == 1:
+        return tv[0]
+    for m in range(1, n):
+        if t < tt[m]:
+            f = (t - tt[m - 1]) / (tt[m] - tt[m - 1])
+            return tv[m - 1] + f * (tv[m] - tv[m - 1])
+    return tv[n - 1]
+
+
+@njit
+def wall_area(p, k):
+    """The area of the box face of wall ``k`` now: the product of the box's extents (from the
+    walls' current positions) along the two other axes."""
+    a = k // 2
+    area = 1.0
+    for b in range(3):
+        if b != a:
+            area *= p[2 * b + 1, b] - p[2 * b, b]
+    return area
+
+
+@njit
+def wall_stress(wa, k):
+    """The normal stress wall ``k`` applies now (Pa, compression positive): the normal force
+    of its contacts on the particles over its area."""
+    fn = wa.sums[k, W_FX] * wa.n[k, 0] + wa.sums[k, W_FY] * wa.n[k, 1] + \
+        wa.sums[k, W_FZ] * wa.n[k, 2]
+    return fn / wall_area(wa.p, k)
+
+
+@njit
+def wall_speeds(wa, t, dt):
+    """The speed of each moving wall for the next step: a MOVING wall's from its table at time
+    ``t``; a SERVO wall's towards its target stress (the table at ``t``): the stress error
+    times ``gain`` over the stress one step at unit speed would add (the contacts' ``W_STIFF``
+    sum over the area), within ``vmax``; at ``vmax`` towards the sample while it has no
+    contact."""
+    for k in range(wa.p.shape[0]):
+        if wa.mode[k] == MOVING:
+            wa.speed[k] = table_value(t, wa.tt[k], wa.tv[k], wa.tn[k])
+        elif wa.mode[k] == SERVO:
+            target = table_value(t, wa.tt[k], wa.tv[k], wa.tn[k])
+            stiff = wa.sums[k, W_STIFF]
+            if stiff > 0.0:
+                u = wa.gain[k] * (target - wall_stress(wa, k)) * wall_area(wa.p, k) / stiff
+            else:
+                u = wa.vmax[k] if target > 0.0 else 0.0
+            wa.speed[k] = min(max(u, -wa.vmax[k]), wa.vmax[k])
+
+
+@njit
+def move_walls(wa, dt):
+    """Each moving wall one step along its normal; returns the largest travel of a wall since
+    the last list build."""
+    most = 0.0
+    for k in range(wa.p.shape[0]):
+        u = wa.speed[k]
+        if u != 0.0:
+            for a in range(3):
+                wa.p[k, a] += u * dt * wa.n[k, a]
+            wa.travel[k] += abs(u) * dt
+        most = max(most, wa.travel[k])
+    return most
 
 
 @njit
@@ -578,13 +686,13 @@ def check_finite(F, T, nown, counts):
 
 @njit
 def force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
-               walls_p, walls_n, F, T, prm, energy, record, rec, rec_w, counts):
+               wa, F, T, prm, energy, record, rec, rec_w, counts):
     """All forces and torques of the owned particles (gravity, pairs, walls); the status in
     ``counts[C_STATUS]`` (NOT_FINITE names the particle in ``counts[C_PARTICLE]``)."""
     pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
                 energy, record, rec, counts)
-    wall_forces(x, v, w, radius, mass, nown, near, whist, walls_p, walls_n, F, T, prm, energy,
-                record, rec_w, counts)
+    wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy, record, rec_w,
+                counts)
     check_finite(F, T, nown, counts)
 
 
@@ -671,8 +779,8 @@ def rest_sums(v, F, mass, nown, gravity):
 
 @njit
 def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                  nb_s, near, whist, walls_p, walls_n, F, T, x_ref, prm, energy, rec, rec_w, counts,
-                  record_last):
+                  nb_s, near, whist, wa, F, T, x_ref, prm, energy, rec, rec_w, counts, record_last,
+                  step0, moving):
     """Velocity-Verlet steps of a rank without neighbours (one rank), between rebuilds.
     Returns the steps completed. Stops early with REBUILD (or a failure) in ``counts[2]``: that
     step has drifted positions and no forces yet."""
@@ -680,15 +788,20 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
     half2 = 0.25 * prm[P_SKIN] * prm[P_SKIN]
     alpha = prm[P_LOCAL]
     for s in range(nsteps):
-        if kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, alpha,
-                      energy):
+        far = kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, alpha,
+                         energy)
+        if moving and move_walls(wa, dt) > 0.5 * prm[P_SKIN]:
+            far = True
+        if far:
             counts[C_STATUS] = REBUILD
             return s
         want = record_last and s == nsteps - 1
         force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
-                   walls_p, walls_n, F, T, prm, energy, want, rec, rec_w, counts)
+                   wa, F, T, prm, energy, want, rec, rec_w, counts)
         if counts[C_STATUS] != OK:
             return s
+        if moving:
+            wall_speeds(wa, (step0 + s + 1) * dt, dt)
         kick(v, w, F, T, mass, inertia, nown, 0.5 * dt, alpha, energy)
     return nsteps
 
