@@ -252,3 +252,37 @@ def test_two_rank_trajectory_equals_its_pin(agitated):
     # on a CPU model other than the pins': the 1-rank run of this machine
     pin = pinned("agitated_2_ranks") or checksum(sg.read(runs[1] / "final.h5"))
     assert checksum(sg.read(runs[2] / "final.h5")) == pin
+
+
+def test_moving_and_servo_walls_under_mpi(tmp_path):
+    """A prescribed wall moves identically on 1 and 2 ranks; a servo wall, whose stress is a sum
+    over the ranks' contacts (added in another order), follows the same path to rounding."""
+    import tomllib
+
+    peer = Path(__file__).resolve().parent / "data" / "liggghts_peer"
+    case = (peer / "case.toml").read_text()
+    case = case.replace('count = 300\nradius = 0.0015\nseed = 3\nplacement = "lattice"\n'
+                        'region = { lo = [0.0, 0.0, 0.0], hi = [0.015, 0.015, 0.06] }',
+                        f'from = "{peer / "peer.atoms.dump"}"\nformat = "liggghts"')
+    case = case.replace('hi = [0.015, 0.015, 0.06]\nwalls = ["x-", "x+", "y-", "y+", "z-"]',
+                        'hi = [0.015, 0.015, 0.0422]\nwalls = ["x-", "x+", "y-", "y+", "z-", '
+                        '"z+"]')
+    case = case.replace("until_rest = true", "steps = 12000").replace("max_time = 1.0\n", "")
+    case += ('\n[walls."z+"]\nstress = 2000.0\nmax_speed = 0.05\n'
+             '\n[walls."x-"]\nvelocity = [[0.0, 0.0], [0.02, 0.005]]\n')
+    assert "from =" in case and '[walls."z+"]' in case
+    tomllib.loads(case)
+    path = write_case(tmp_path / "case.toml", case)
+    logs = {}
+    for p in (1, 2):
+        run(p, path, tmp_path / f"p{p}")
+        logs[p] = pd.read_csv(tmp_path / f"p{p}" / "walls.csv")
+    one, two = (logs[p].set_index(["step", "wall"]) for p in (1, 2))
+    assert one.index.equals(two.index)
+    x_minus = one.xs("x-", level="wall")
+    assert (x_minus.position.diff().dropna() > 0).all()            # it moved in, along +x
+    np.testing.assert_array_equal(x_minus.position, two.xs("x-", level="wall").position)
+    lid1, lid2 = one.xs("z+", level="wall"), two.xs("z+", level="wall")
+    assert lid1.position.iloc[-1] < lid1.position.iloc[0]          # the servo closed the lid
+    np.testing.assert_allclose(lid2.position, lid1.position, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(lid2.stress, lid1.stress, rtol=1e-3, atol=1.0)

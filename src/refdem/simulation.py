@@ -118,15 +118,20 @@ class Simulation:
                                    (x + radius[:, None]).max(axis=0))
             except par.DecompositionError as exc:
                 raise cfg.ConfigError(f"{case.source}: {exc}") from None
+            def gid_of(row):
+                return state["gid"][row] if state.get("gid") is not None else row + 1
+
             if state.get("check", True):
                 # a bed read from a file may press on the walls by its contacts' overlaps
                 overlap = self.walls.first_overlap(x, radius, (semi, q) if ellipsoid else None,
                                                    state.get("tolerance", 0.0))
                 if overlap is not None:
                     p, wall = overlap
+                    where = "make the [container] hold the bed of particles.from" \
+                        if case.particles.source else "move particles.region inside the container"
                     raise cfg.ConfigError(
-                        f"{case.source}: particle {p + 1} at {x[p].round(6).tolist()} starts "
-                        f"overlapping wall {wall} (move particles.region inside the container)")
+                        f"{case.source}: particle {int(gid_of(p))} at {x[p].round(6).tolist()} "
+                        f"starts overlapping wall {wall} ({where})")
         mine = self.dom.owner(x) == self.rank
         gid = np.arange(1, n + 1, dtype=np.int64) if state.get("gid") is None else \
             np.asarray(state["gid"], np.int64)
