@@ -113,7 +113,18 @@ def cmd_check(args, comm):
           + (f", stopping at rest (rms speed < {r.rest_speed:g} m/s, unbalanced force < "
              f"{r.rest_force:g} x weight)" if r.until_rest else ""))
     print(f"memory     about {mem / 2**20:.1f} MiB of state; {int(sim.counts[0])} contacts now")
-    print(f"expected   about {steps * sim.n / 5e6:.0f} s at 5e6 particle-steps/s (one core)")
+    bound = "at most " if r.until_rest else ""
+    print(f"expected   {bound}about {steps * sim.n / 5e6:.0f} s at 5e6 particle-steps/s (one core)"
+          + (", less if it comes to rest earlier" if r.until_rest else ""))
+    if case.walls:
+        for m in case.walls:
+            what = "servo to a stress" if m.mode == "stress" else "prescribed velocity"
+            table = ", ".join(f"{v:g} at t = {t:g} s" for t, v in m.table)
+            unit = f" (Pa; gain {m.gain:g}, max speed {m.max_speed:g} m/s)" \
+                if m.mode == "stress" else " (m/s, into the sample)"
+            print(f"wall {m.name:<5} {what}: {table}{unit}")
+    if case.particles.source:
+        print(f"from       {case.particles.source} (frame {case.particles.frame})")
     print(f"outputs    {case.output.dir}/ ({_outputs_note(case.output.dir)})")
     return 0 if ratio <= 0.5 else 1
 
