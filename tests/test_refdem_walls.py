@@ -111,3 +111,22 @@ def test_wall_motion_errors_name_the_key(walls, words):
     with pytest.raises(refdem.ConfigError, match=words) as info:
         refdem.config.from_dict(case)
     assert "[walls." in str(info.value)
+
+
+def test_a_wall_changes_its_motion_between_stages():
+    sim = refdem.Simulation.from_config(_bed_case({}), progress=False)
+    assert not sim.walls.moving
+    z0 = sim.walls.p[5, 2]
+    sim.advance(100)
+    assert sim.walls.p[5, 2] == z0                      # a fixed lid
+    sim.set_wall_motion("z+", velocity=0.01)            # stage 2: the lid moves in at 1 cm/s
+    sim.advance(1000)
+    assert sim.walls.p[5, 2] == pytest.approx(z0 - 0.01 * 1000 * sim.prm[0], rel=1e-12)
+    sim.set_wall_motion("z+")                           # stage 3: held where it is
+    z1 = sim.walls.p[5, 2]
+    sim.advance(100)
+    assert sim.walls.p[5, 2] == z1 and not sim.walls.moving
+    with pytest.raises(ValueError, match="'q-' is not a wall"):
+        sim.set_wall_motion("q-", velocity=0.01)
+    with pytest.raises(ValueError, match="not both"):
+        sim.set_wall_motion("z+", velocity=0.01, stress=1.0)

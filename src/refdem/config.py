@@ -327,7 +327,7 @@ def read_bed(src, path, frame=-1, fmt=None, options=None):
         _err(src, "particles.from", f"= {path!r} cannot be read: {exc}")
 
 
-def _table_of(src, key, value, what):
+def table_of(src, key, value, what):
     """A number, or [[t, value], ...] with ascending times: ((t, value), ...)."""
     if _is_number(value):
         value = [[0.0, value]]
@@ -361,7 +361,7 @@ def _wall_motions(src, data, container):
             _err(src, key, "needs one of velocity = (m/s, into the sample) or stress = (Pa, "
                            "compression positive)")
         mode = kinds[0]
-        table = _table_of(src, f"{key}.{mode}", w.data.pop(mode),
+        table = table_of(src, f"{key}.{mode}", w.data.pop(mode),
                           "m/s" if mode == "velocity" else "Pa")
         gain = w.take("gain", float, check=lambda v: 0 < v <= 1, what="in (0, 1]")
         vmax = w.take("max_speed", float, check=lambda v: v > 0, what="> 0 (m/s)")

@@ -265,6 +265,22 @@ class Simulation:
                 self.dom.allreduce_sum(self.walls.arrays.sums)
             K.wall_speeds(self.walls.arrays, self.step * self.prm[K.P_DT], self.prm[K.P_DT])
 
+    def set_wall_motion(self, name, velocity=None, stress=None, gain=0.25, max_speed=0.01):
+        """From the next step on, move wall ``name`` at ``velocity`` (m/s into the sample, or a
+        table ``[[t, v], ...]``), or servo it to ``stress`` (Pa, compression positive, or a
+        table), or hold it still (neither): a new stage of a laboratory test. Times in tables
+        are the run's (``sim.time``). Collective (every rank the same call)."""
+        if (velocity is None) + (stress is None) == 0:
+            raise ValueError("set_wall_motion: velocity or stress, not both")
+        if velocity is None and stress is None:
+            motion = cfg.WallMotion(name, "fixed", ())
+        else:
+            mode, value = ("velocity", velocity) if velocity is not None else ("stress", stress)
+            table = cfg.table_of("<call>", f"set_wall_motion {mode}", value,
+                                 "m/s" if mode == "velocity" else "Pa")
+            motion = cfg.WallMotion(name, mode, table, float(gain), float(max_speed))
+        self.walls.set_motion(motion, self.time)
+
     def wall_rows(self) -> list:
         """One row per wall of the container: its position along its axis (m), speed into the
         sample (m/s), the force it applies to the particles (N), its area (m^2), the normal

@@ -261,21 +261,40 @@ class Walls:
             self.p[k] = self.lo if sign > 0 else self.hi
             self.n[k, axis] = sign
             self.on[k] = name in present
-        self.motions = {m.name: m for m in motions}
-        width = max([len(m.table) for m in motions] + [1])
-        mode = np.zeros(6, np.int64)
-        tt, tv = np.zeros((6, width)), np.zeros((6, width))
-        tn = np.ones(6, np.int64)
-        gain, vmax = np.zeros(6), np.zeros(6)
+        width = max([len(m.table) for m in motions] + [8])
+        self.arrays = K.WallArrays(self.p, self.n, self.on, np.zeros(6), np.zeros(6, np.int64),
+                                   np.zeros((6, width)), np.zeros((6, width)),
+                                   np.ones(6, np.int64), np.zeros(6), np.zeros(6), np.zeros(6),
+                                   np.zeros((6, 5)))
+        self.moving = False
         for m in motions:
-            k = self.names.index(m.name)
-            mode[k] = K.MOVING if m.mode == "velocity" else K.SERVO
-            tn[k] = len(m.table)
-            tt[k, :tn[k]], tv[k, :tn[k]] = np.asarray(m.table, float).T
-            gain[k], vmax[k] = m.gain, m.max_speed
-        self.moving = bool(motions)
-        self.arrays = K.WallArrays(self.p, self.n, self.on, np.zeros(6), mode, tt, tv, tn, gain,
-                                   vmax, np.zeros(6), np.zeros((6, 5)))
+            self.set_motion(m)
+
+    def set_motion(self, motion, t=0.0):
+        """Make a wall move as a :class:`refdem.config.WallMotion` says (or hold it still, with
+        ``mode="fixed"``), from the next step on, at time ``t``: e.g. a servo after a stage of
+        prescribed velocity. A velocity table gives the speed of that step; a servo keeps the
+        wall's speed for it, and sets it from the step's stress after."""
+        wa = self.arrays
+        if motion.name not in self.names or not self.on[self.names.index(motion.name)]:
+            raise ValueError(f"walls: {motion.name!r} is not a wall of this container "
+                             f"(walls {[n for n, on in zip(self.names, self.on) if on]})")
+        k = self.names.index(motion.name)
+        if motion.mode == "fixed":
+            wa.mode[k] = K.FIXED
+            wa.speed[k] = 0.0
+        else:
+            table = np.asarray(motion.table, float).reshape(-1, 2)
+            if len(table) > wa.tt.shape[1]:
+                raise ValueError(f"walls: {motion.name!r}: a table of at most "
+                                 f"{wa.tt.shape[1]} points, got {len(table)}")
+            wa.mode[k] = K.MOVING if motion.mode == "velocity" else K.SERVO
+            wa.tn[k] = len(table)
+            wa.tt[k, :len(table)], wa.tv[k, :len(table)] = table.T
+            wa.gain[k], wa.vmax[k] = motion.gain, motion.max_speed
+            if motion.mode == "velocity":
+                wa.speed[k] = K.table_value(t, wa.tt[k], wa.tv[k], wa.tn[k])
+        self.moving = bool((wa.mode != K.FIXED).any())
 
     def box(self):
         """The box (lo, hi) the walls enclose now (m)."""
