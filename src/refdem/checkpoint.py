@@ -32,7 +32,7 @@ DATASETS = {"ids": (), "radius": (), "x": (3,), "v": (3,), "w": (3,), "whist": (
             "F": (3,), "T": (3,), "slots": None, "energy": None}
 ELLIPSOID_DATASETS = {"semi": (3,), "q": (4,), "L": (3,)}
 # the walls' positions and speeds (moving walls; absent from files of earlier versions)
-WALL_DATASETS = {"wall_p": (6, 3), "wall_speed": (6,)}
+WALL_DATASETS = {"wall_p": (6, 3), "wall_speed": (6,), "wall_integral": (6,)}
 
 
 @dataclass
@@ -281,7 +281,7 @@ def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, walls=N
             for name in ("semi", "q", "L"):
                 f[name] = rows[:, c[name]]
         if walls is not None:
-            f["wall_p"], f["wall_speed"] = walls
+            f["wall_p"], f["wall_speed"], f["wall_integral"] = walls
     return Path(path)
 
 
@@ -306,7 +306,8 @@ def save(sim, path, overwrite=False):
         if sim.rank == 0:
             rows = rows[np.argsort(rows[:, 0], kind="stable")]
             slots = slots[np.lexsort((slots[:, 1], slots[:, 0]))]
-            walls = (sim.walls.p, sim.walls.arrays.speed) if sim.walls.moving else None
+            wa = sim.walls.arrays
+            walls = (wa.p, wa.speed, wa.integral) if sim.walls.moving else None
             write(p, sim.step, sim.time, sim.case, sim.size, rows, slots, energy,
                   st.ellipsoid, walls, overwrite=overwrite)
     return p
@@ -332,6 +333,7 @@ def resume(cls, path, case, overrides=False, **kwargs):
     if "wall_p" in ck.arrays and sim.walls.moving:   # where the moving walls had got to
         sim.walls.p[:] = ck.arrays["wall_p"]
         sim.walls.arrays.speed[:] = ck.arrays["wall_speed"]
+        sim.walls.arrays.integral[:] = ck.arrays["wall_integral"]
         sim.rebuild()                                 # the wall masks, for the walls' places
     sim.last_rows = output_rows(sim)
     return sim

@@ -103,8 +103,10 @@ def cmd_check(args, comm):
     ratio = r.dt / sim.rayleigh
     mem = sim.n * (8 * (3 * 8 + 4) + 6 * 24 + sim.nslot * 32) + sim.npairs * (8 * 20)
     print(f"case       {case.source}")
+    placed = f"from {case.particles.source}" if case.particles.source else \
+        f"{case.particles.placement} placement"
     print(f"particles  {sim.n}, radius {sim.radius.min():.4g} .. {sim.radius.max():.4g} m, "
-          f"{case.particles.placement} placement, total mass {sim.mass.sum():.4g} kg")
+          f"{placed}, total mass {sim.mass.sum():.4g} kg")
     print(f"container  {list(case.container.lo)} .. {list(case.container.hi)} m, walls "
           f"{', '.join(case.container.walls)}")
     print(f"time step  dt = {r.dt:g} s = {ratio:.3g} of the Rayleigh time {sim.rayleigh:.3g} s"
@@ -123,8 +125,7 @@ def cmd_check(args, comm):
             unit = f" (Pa; gain {m.gain:g}, max speed {m.max_speed:g} m/s)" \
                 if m.mode == "stress" else " (m/s, into the sample)"
             print(f"wall {m.name:<5} {what}: {table}{unit}")
-    if case.particles.source:
-        print(f"from       {case.particles.source} (frame {case.particles.frame})")
+
     print(f"outputs    {case.output.dir}/ ({_outputs_note(case.output.dir)})")
     return 0 if ratio <= 0.5 else 1
 

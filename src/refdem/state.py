@@ -265,7 +265,7 @@ class Walls:
         self.arrays = K.WallArrays(self.p, self.n, self.on, np.zeros(6), np.zeros(6, np.int64),
                                    np.zeros((6, width)), np.zeros((6, width)),
                                    np.ones(6, np.int64), np.zeros(6), np.zeros(6), np.zeros(6),
-                                   np.zeros((6, 5)))
+                                   np.zeros(6), np.zeros((6, 5)))
         self.moving = False
         for m in motions:
             self.set_motion(m)

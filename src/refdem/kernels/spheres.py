@@ -50,10 +50,13 @@ Record = namedtuple("Record", "a b point force")
 # ``p`` a point and ``n`` the inward unit normal of each plane, ``on`` which are walls; their
 # motion: ``speed`` along ``n`` now (m/s), ``mode`` (FIXED, MOVING: ``speed`` from the table
 # (``tt``, ``tv``, ``tn`` points) of time; SERVO: the table gives the target normal stress and
-# the speed follows it), the servo's ``gain`` and ``vmax``; ``travel`` since the last list
-# build; ``sums`` of this step's wall contacts: the force on the particles (3), the normal force
+# the speed follows it), the servo's ``gain``, ``vmax`` and the ``integral`` part of its speed;
+# ``travel`` since the last list build; ``sums`` of this step's wall contacts: the force on the particles (3), the normal force
 # one step at unit speed adds (``wall_sum``), their count
-WallArrays = namedtuple("WallArrays", "p n on speed mode tt tv tn gain vmax travel sums")
+WallArrays = namedtuple("WallArrays",
+                        "p n on speed mode tt tv tn gain vmax integral travel sums")
+# the servo's integral gain, as a share of its proportional gain
+SERVO_INTEGRAL = 0.1
 FIXED, MOVING, SERVO = range(3)
 W_FX, W_FY, W_FZ, W_STIFF, W_COUNT = range(5)
 
@@ -639,21 +642,30 @@ def wall_stress(wa, k):
 @njit
 def wall_speeds(wa, t, dt):
     """The speed of each moving wall for the next step: a MOVING wall's from its table at time
-    ``t``; a SERVO wall's towards its target stress (the table at ``t``): the stress error
-    times ``gain`` over the stress one step at unit speed would add (the contacts' ``W_STIFF``
-    sum over the area), within ``vmax``; at ``vmax`` towards the sample while it has no
-    contact."""
+    ``t``; a SERVO wall's towards its target stress (the table at ``t``), by a
+    proportional-integral law on the stress error ``e`` (target - stress now): with
+    ``u_e = e A / S``, the speed that would correct the whole error in one step (``S``, the
+    contacts' ``W_STIFF`` sum: the normal force one step at unit speed adds), the speed is
+    ``gain u_e`` plus an integral of ``SERVO_INTEGRAL gain u_e`` over the steps, which removes
+    the lasting error a proportional law leaves while the sample moves (a triaxial sample
+    bulging against its side walls). Within ``vmax`` (the integral too); at ``vmax`` towards
+    the sample while the wall has no contact."""
     for k in range(wa.p.shape[0]):
         if wa.mode[k] == MOVING:
             wa.speed[k] = table_value(t, wa.tt[k], wa.tv[k], wa.tn[k])
         elif wa.mode[k] == SERVO:
             target = table_value(t, wa.tt[k], wa.tv[k], wa.tn[k])
             stiff = wa.sums[k, W_STIFF]
+            vmax = wa.vmax[k]
             if stiff > 0.0:
-                u = wa.gain[k] * (target - wall_stress(wa, k)) * wall_area(wa.p, k) / stiff
+                ue = (target - wall_stress(wa, k)) * wall_area(wa.p, k) / stiff
+                wa.integral[k] = min(max(wa.integral[k] + SERVO_INTEGRAL * wa.gain[k] * ue,
+                                         -vmax), vmax)
+                u = wa.integral[k] + wa.gain[k] * ue
             else:
-                u = wa.vmax[k] if target > 0.0 else 0.0
-            wa.speed[k] = min(max(u, -wa.vmax[k]), wa.vmax[k])
+                wa.integral[k] = 0.0
+                u = vmax if target > 0.0 else 0.0
+            wa.speed[k] = min(max(u, -vmax), vmax)
 
 
 @njit
