@@ -13,7 +13,9 @@ nav:
       - File formats: formats.md
       - Command line: cli.md
       - Performance: performance.md
-  - refdem: refdem.md
+  - refdem:
+      - The engine: refdem.md
+      - Laboratory tests: lab-tests.md
   - The paper's study: reproduction.md
   - API reference:
       - stressgrid: api/stressgrid.md
