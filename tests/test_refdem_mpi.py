@@ -286,3 +286,14 @@ def test_moving_and_servo_walls_under_mpi(tmp_path):
     assert lid1.position.iloc[-1] < lid1.position.iloc[0]          # the servo closed the lid
     np.testing.assert_allclose(lid2.position, lid1.position, rtol=0, atol=1e-9)
     np.testing.assert_allclose(lid2.stress, lid1.stress, rtol=1e-3, atol=1.0)
+
+
+def test_the_automatic_layout_does_not_cut_the_gravity_axis():
+    from refdem.parallel import auto_blocks
+
+    tall = (0.09, 0.09, 0.15)                       # least surface alone would cut z
+    assert auto_blocks(2, tall) == (1, 1, 2)
+    assert auto_blocks(2, tall, gravity=(0, 0, -9.81)) in ((2, 1, 1), (1, 2, 1))
+    assert auto_blocks(4, tall, gravity=(0, 0, -9.81)) == (2, 2, 1)
+    assert auto_blocks(2, tall, gravity=(-9.81, 0, 0))[0] == 1   # gravity along x: x not cut
+    assert auto_blocks(2, tall, gravity=(0, 0, 0)) == (1, 1, 2)  # no gravity: least surface

@@ -120,9 +120,16 @@ def ranks_differing(comm, value) -> list:
     return [r for r, d in enumerate(digests) if d != digests[0]]
 
 
-def auto_blocks(size, span):
+def auto_blocks(size, span, gravity=None):
     """The factorisation ``px * py * pz = size`` with the least block surface for a domain of
-    extent ``span``."""
+    extent ``span``; with a ``gravity`` vector, first the one that cuts its axis (the largest
+    component) the fewest times. A bed settles along gravity, dense below and sparse above, so
+    blocks stacked along it would hold equal counts but unequal work; side by side they each
+    hold a column of the same structure (measured on a 20,000-sphere deposition:
+    docs/results/bench_deposit_mpi.txt)."""
+    down = None
+    if gravity is not None and np.any(np.asarray(gravity, float) != 0.0):
+        down = int(np.argmax(np.abs(np.asarray(gravity, float))))
     best = None
     for px in range(1, size + 1):
         if size % px:
@@ -132,7 +139,8 @@ def auto_blocks(size, span):
                 continue
             pz = size // (px * py)
             a, b, c = span[0] / px, span[1] / py, span[2] / pz
-            key = (a * b + b * c + c * a, -pz, -py)
+            cuts = (px, py, pz)[down] if down is not None else 1
+            key = (cuts, a * b + b * c + c * a, -pz, -py)
             if best is None or key < best[0]:
                 best = (key, (px, py, pz))
     return best[1]
@@ -150,9 +158,11 @@ class Domain:
         interior blocks at least this wide
     adaptive : cuts follow the particles' bounding box
     rebalance_every : with ``adaptive``, steps between count-balancing cut moves (0: never)
+    gravity : the run's gravity vector: the automatic layout cuts its axis the least
     """
 
-    def __init__(self, comm, blocks, box_lo, box_hi, halo, adaptive=True, rebalance_every=0):
+    def __init__(self, comm, blocks, box_lo, box_hi, halo, adaptive=True, rebalance_every=0,
+                 gravity=None):
         self.comm = comm
         self.rank = comm.Get_rank()
         self.size = comm.Get_size()
@@ -162,7 +172,7 @@ class Domain:
         self.adaptive = bool(adaptive)
         self.rebalance_every = int(rebalance_every)
         if blocks is None or self.size == 1:      # one rank is one block, whatever the case says
-            blocks = auto_blocks(self.size, self.box_hi - self.box_lo)
+            blocks = auto_blocks(self.size, self.box_hi - self.box_lo, gravity)
         self.shape = tuple(int(b) for b in blocks)
         if math.prod(self.shape) != self.size:
             raise DecompositionError(f"[parallel] blocks = {list(self.shape)} makes "

@@ -106,7 +106,8 @@ class Simulation:
         pc = case.parallel
         try:        # the same layout on every rank: refused on every rank alike
             self.dom = par.Domain(self.comm, pc.blocks, self.walls.lo, self.walls.hi, self.halo,
-                                  adaptive=pc.adaptive, rebalance_every=pc.rebalance_every)
+                                  adaptive=pc.adaptive, rebalance_every=pc.rebalance_every,
+                                  gravity=self.gravity)
         except par.DecompositionError as exc:
             raise on_all_ranks(cfg.ConfigError(f"{case.source}: {exc}")) from None
         self.rank, self.size = self.dom.rank, self.dom.size

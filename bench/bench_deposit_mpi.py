@@ -1,0 +1,110 @@
+"""Benchmark: the speed-up of a deposition on 2 MPI ranks, refdem against LIGGGHTS (issue 19).
+
+Run by hand:  .venv/bin/python bench/bench_deposit_mpi.py [--steps 40000] [--blocks 2,1,1]
+
+The case is bench/deposit_20k.toml: 20,000 spheres of 1.5 mm dropped from a lattice, the
+paper's material, 40,000 steps. refdem runs it on 1 and 2 ranks (the venv's mpiexec), with the
+default [parallel] (or ``--blocks``); LIGGGHTS 3.8 (Debian's ``liggghts``, under Debian's
+``mpirun``) runs the same initial state (refdem's data file) with the same contact law, walls,
+time step and steps, on 1 and 2 processes, with its default decomposition. Each engine's
+speed-up is its own 1-process time over its 2-process time (LIGGGHTS: its "Loop time"; refdem:
+the wall time of the run's steps, from run.txt). Prints one line per run and the speed-ups;
+paste them into docs/results/bench_deposit_mpi.txt.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+import subprocess
+import sys
+import tempfile
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CASE = ROOT / "bench" / "deposit_20k.toml"
+sys.path.insert(0, str(ROOT / "bench"))
+
+
+def refdem_time(ranks, steps, blocks, work):
+    text = CASE.read_text().replace("steps = 40000", f"steps = {steps}")
+    if blocks:
+        text += f"\n[parallel]\nblocks = [{blocks}]\n"
+    case = work / f"case_{ranks}.toml"
+    case.write_text(text)
+    out = work / f"refdem_{ranks}"
+    cmd = [sys.executable, "-m", "refdem", "run", str(case), "--out", str(out), "--force",
+           "--quiet"]
+    if ranks > 1:
+        cmd = [str(Path(sys.executable).with_name("mpiexec")), "-n", str(ranks),
+               sys.executable, "-m", "mpi4py"] + cmd[1:]
+    subprocess.run(cmd, check=True)
+    info = dict(line.split(maxsplit=1) for line in (out / "run.txt").read_text().splitlines())
+    return float(info["wall_seconds"]), info.get("blocks", "")
+
+
+def liggghts_time(ranks, steps, work):
+    """LIGGGHTS on the same initial state (refdem's data file of the case)."""
+    import bench_refdem as B
+
+    import refdem
+
+    exe = shutil.which("liggghts")
+    if exe is None:
+        return None
+    case = tomllib.loads(CASE.read_text())
+    m = case["material"]
+    data = work / "initial.data"
+    if not data.exists():
+        refdem.Simulation.from_config(CASE, progress=False).write_data_file(data)
+    b = m["damping_ratio"] * math.sqrt(6 / 5)
+    e = math.exp(-math.pi * b / math.sqrt(1 - b * b))
+    lo, hi = case["container"]["lo"], case["container"]["hi"]
+    deck = work / "in.deposit"
+    deck.write_text(B.DECK.format(data=data, skin=0.2 * case["particles"]["radius"],
+                                  E=m["youngs_modulus"], nu=m["poisson_ratio"], e=e,
+                                  mu=m["friction"], dt=case["run"]["dt"], xlo=lo[0], ylo=lo[1],
+                                  zlo=lo[2], xhi=hi[0], yhi=hi[1], steps=steps))
+    log = work / f"log.liggghts_{ranks}"
+    cmd = [exe, "-in", str(deck), "-log", str(log)]
+    if ranks > 1:
+        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(ranks)] + cmd
+    r = subprocess.run(cmd, cwd=work, capture_output=True, text=True)
+    loops = [float(line.split()[3]) for line in log.read_text().splitlines()
+             if line.startswith("Loop time of")] if log.exists() else []
+    if r.returncode != 0 or len(loops) < 2:
+        print("LIGGGHTS failed:", r.stdout[-1500:], r.stderr[-1500:])
+        return None
+    return loops[-1]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=40000)
+    ap.add_argument("--blocks", default="", help="refdem's [parallel] blocks, e.g. 2,1,1")
+    ap.add_argument("--no-liggghts", action="store_true")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        work = Path(d)
+        times = {}
+        for ranks in (1, 2):
+            t, blocks = refdem_time(ranks, args.steps, args.blocks, work)
+            times[("refdem", ranks)] = t
+            print(f"refdem   {ranks} rank(s), blocks {blocks}: {args.steps} steps in {t:.1f} s",
+                  flush=True)
+        if not args.no_liggghts:
+            for ranks in (1, 2):
+                t = liggghts_time(ranks, args.steps, work)
+                if t is not None:
+                    times[("liggghts", ranks)] = t
+                    print(f"LIGGGHTS {ranks} process(es): {args.steps} steps in {t:.1f} s "
+                          f"(loop time)", flush=True)
+        for engine in ("refdem", "liggghts"):
+            if (engine, 1) in times and (engine, 2) in times:
+                print(f"{engine}: speed-up on 2 ranks {times[(engine, 1)] / times[(engine, 2)]:.2f}")
+
+
+if __name__ == "__main__":
+    main()
