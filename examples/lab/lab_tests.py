@@ -35,9 +35,11 @@ SIDES = ("x-", "x+", "y-", "y+")
 P0 = 100e3                      # Pa: the confining stress of both tests
 
 
-def _bed_top(bed):
+def _bed_box(bed):
+    """The box of a deposited bed: the extent of its particles (the faces of its walls)."""
     snap = sg.read(bed)
-    return float((snap.x[:, 2] + snap.semi[:, 0]).max())
+    r = snap.semi.max(axis=1)[:, None]
+    return (snap.x - r).min(axis=0), (snap.x + r).max(axis=0)
 
 
 def oedometer(bed=BED):
@@ -63,16 +65,14 @@ def oedometer(bed=BED):
     return table
 
 
-def _triaxial_sim(bed):
-    """The bed in a box closed by a lid 1 mm above it, without gravity (at 100 kPa the weight
-    is 0.3 % of the stress), smooth walls, local damping 0.3."""
-    top = _bed_top(bed)
+def _triaxial_sim(bed, material):
+    """The bed in the box of its walls, closed by a lid 1 mm above it, without gravity (at
+    100 kPa the weight is 0.3 % of the stress), smooth walls, local damping 0.3."""
+    lo, hi = _bed_box(bed)
     case = {
-        "material": {"youngs_modulus": 4.5e10, "poisson_ratio": 0.25, "density": 2650.0,
-                     "friction": 0.5, "wall_friction": 0.0, "damping_ratio": 0.55,
-                     "local_damping": 0.3},
+        "material": {**material, "wall_friction": 0.0, "local_damping": 0.3},
         "particles": {"from": str(bed)},
-        "container": {"lo": [0.0, 0.0, 0.0], "hi": [0.03, 0.03, top + 0.001],
+        "container": {"lo": lo.tolist(), "hi": [hi[0], hi[1], hi[2] + 0.001],
                       "walls": ["x-", "x+", "y-", "y+", "z-", "z+"]},
         "run": {"dt": 5e-7, "gravity": [0.0, 0.0, 0.0], "steps": 1},
         "output": {"every": 0},
@@ -106,11 +106,18 @@ def _row(sim, stage, box0):
     return row
 
 
-def triaxial(bed=BED, every=2000, axial=0.15, rate=0.05):
+# the paper's material (examples/deposit_1536.toml)
+MATERIAL = {"youngs_modulus": 4.5e10, "poisson_ratio": 0.25, "density": 2650.0,
+            "friction": 0.5, "damping_ratio": 0.55}
+
+
+def triaxial(bed=BED, every=2000, axial=0.15, rate=0.05, material=MATERIAL, hold_until=0.3,
+             results=None):
     """Isotropic compression of the bed to 100 kPa by five servo walls (the floor held), then a
     drained triaxial test: the lid moves in at ``rate`` m/s while the four side walls hold
-    100 kPa, to ``axial`` strain."""
-    sim = _triaxial_sim(bed)
+    100 kPa, to ``axial`` strain. The isotropic stage ends when it holds, or at ``hold_until``
+    s. The table goes to ``results`` (default examples/lab/results/triaxial.csv)."""
+    sim = _triaxial_sim(bed, material)
     box0 = sim.walls.box()
     ramp = [[0.0, 0.0], [0.02, P0]]
     for name in (*SIDES, "z+"):
@@ -125,9 +132,10 @@ def triaxial(bed=BED, every=2000, axial=0.15, rate=0.05):
         r = rows[-1]
         done = sim.time > 0.02 and abs(r["sigma_1"] / P0 - 1) < 0.01 and \
             abs(r["sigma_3"] / P0 - 1) < 0.01 and r["rms_speed"] < 5e-4
-        if done or sim.time > 0.3:
+        if done or sim.time > hold_until:
             break
-    print(f"isotropic: {'held' if done else 'stopped at t = 0.3 s before holding'} "
+    state = "held" if done else f"stopped at t = {hold_until:g} s before holding"
+    print(f"isotropic: {state} "
           f"{P0:g} Pa at t = {sim.time:.4f} s ({time.perf_counter() - t0:.0f} s): sigma_1 "
           f"{r['sigma_1']:.5g} Pa, sigma_3 {r['sigma_3']:.5g} Pa, rms speed "
           f"{r['rms_speed']:.2g} m/s")
@@ -149,7 +157,7 @@ def triaxial(bed=BED, every=2000, axial=0.15, rate=0.05):
                   f"{rows[-1]['q']:.4g} Pa, {rate_now:.0f} steps/s, ETA "
                   f"{(steps - done) / rate_now:.0f} s", file=sys.stderr)
     table = pd.DataFrame(rows)
-    table.to_csv(RESULTS / "triaxial.csv", index=False, float_format="%.6g")
+    table.to_csv(results or RESULTS / "triaxial.csv", index=False, float_format="%.6g")
     tri = table[table.stage == "triaxial"]
     peak = tri.loc[tri.q.idxmax()]
     print(f"triaxial: peak q {peak.q:.4g} Pa at axial strain {peak.axial_strain:.4f}, "

@@ -1,0 +1,39 @@
+"""examples/lab/lab_tests.py keeps running: its isotropic + triaxial stages on a small bed (the
+LIGGGHTS peer bed, a few thousand steps), as a user would call them from Python."""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import stressgrid as sg
+
+ROOT = Path(__file__).resolve().parents[1]
+PEER = ROOT / "tests" / "data" / "liggghts_peer"
+
+
+@pytest.mark.slow
+def test_the_triaxial_stages_run_and_the_lid_moves_as_asked(tmp_path):
+    spec = importlib.util.spec_from_file_location("lab_tests", ROOT / "examples" / "lab" /
+                                                  "lab_tests.py")
+    lab = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(lab)
+    lab.OUT = tmp_path / "out"
+    bed = tmp_path / "bed.h5"
+    sg.write(bed, sg.read(PEER / "peer.atoms.dump", format="liggghts"))
+    soft = {"youngs_modulus": 1e8, "poisson_ratio": 0.25, "density": 2650.0, "friction": 0.5,
+            "damping_ratio": 0.55}
+    out = tmp_path / "triaxial.csv"
+    table = lab.triaxial(bed, every=500, axial=0.002, rate=0.05, material=soft,
+                         hold_until=0.004, results=out)
+    written = pd.read_csv(out)
+    assert list(written.columns) == list(table.columns) and len(written) == len(table)
+    iso, tri = table[table.stage == "isotropic"], table[table.stage == "triaxial"]
+    assert len(iso) >= 8 and len(tri) >= 1
+    # the lid moved in at the rate asked: the axial strain the steps make, to rounding
+    assert tri.axial_strain.iloc[-1] == pytest.approx(0.002, rel=0.02)
+    assert np.isfinite(table.drop(columns="stage").to_numpy(float)).all()
+    # the servo walls pushed: the sides' stress grew from nothing during the isotropic stage
+    assert iso.sigma_3.iloc[-1] > iso.sigma_3.iloc[0]
