@@ -130,3 +130,99 @@ def test_a_wall_changes_its_motion_between_stages():
         sim.set_wall_motion("q-", velocity=0.01)
     with pytest.raises(ValueError, match="not both"):
         sim.set_wall_motion("z+", velocity=0.01, stress=1.0)
+
+
+def _cylinder_sim(x, radius=R, rc=0.01, walls=("z-",), dt=1e-7):
+    from test_refdem_physics import material
+
+    return refdem.Simulation.from_config({
+        "material": material(youngs_modulus=1e8),
+        "particles": {"count": len(x), "radius": radius,
+                      "region": {"lo": [-rc, -rc, 0.0], "hi": [rc, rc, 0.02]}},
+        "container": {"lo": [-rc, -rc, 0.0], "hi": [rc, rc, 0.02], "walls": list(walls),
+                      "cylinder": {"radius": rc}},
+        "run": {"dt": dt, "steps": 1, "gravity": [0.0, 0.0, 0.0]}}, progress=False,
+        state={"x": np.asarray(x, float), "radius": np.full(len(x), radius),
+               "tolerance": 0.01})
+
+
+def test_a_cylinder_wall_pushes_towards_its_axis_with_the_hertz_force():
+    from refdem.materials import effective_modulus
+
+    rc, delta, phi = 0.01, 2e-6, 0.7
+    rho = rc - R + delta                                   # overlapping the cylinder by delta
+    x = [[rho * np.cos(phi), rho * np.sin(phi), 0.01]]
+    sim = _cylinder_sim(x, rc=rc)
+    estar = effective_modulus(1e8, 0.25, 1e8, 0.25)
+    hertz = 4.0 / 3.0 * estar * np.sqrt(R) * delta ** 1.5
+    force = sim.state.F[0]
+    np.testing.assert_allclose(force, -hertz * np.array([np.cos(phi), np.sin(phi), 0.0]),
+                               rtol=1e-9, atol=1e-12 * hertz)
+    snap = sim.snapshot()
+    assert list(snap.wall_label) == ["cylinder"]
+    # the contact point: the middle of the overlap, as at a plane wall
+    np.testing.assert_allclose(np.hypot(*snap.wall_point[0, :2]), rc + delta / 2, rtol=1e-12)
+    row = {r["wall"]: r for r in sim.wall_rows()}["cylinder"]
+    assert row["position"] == rc and row["contacts"] == 1
+    assert row["stress"] == pytest.approx(hertz / (2 * np.pi * rc * 0.02), rel=1e-9)
+
+
+def test_spheres_in_a_cylinder_stay_inside_it():
+    """25 spheres shaken in a closed cylinder (zero gravity) for 40 ms: none gets through."""
+    rng = np.random.default_rng(2)
+    ring = [(0.0, 0.0)] + [(0.0045 * np.cos(a), 0.0045 * np.sin(a))
+                           for a in np.arange(4) * np.pi / 2 + 0.3]
+    x = [(cx, cy, z) for z in (0.002, 0.0055, 0.009, 0.0125, 0.016) for cx, cy in ring]
+    sim = _cylinder_sim(x, rc=0.0095, walls=("z-", "z+"), dt=1e-6)
+    sim.state.v[: sim.state.nown] = rng.normal(0, 0.5, (sim.state.nown, 3))
+    touched, deepest = 0, -1.0
+    for _ in range(800):
+        sim.advance(50)
+        touched += {r["wall"]: r for r in sim.wall_rows()}["cylinder"]["contacts"]
+        st = sim.state
+        out = np.hypot(st.x[: st.nown, 0], st.x[: st.nown, 1]) + R - 0.0095
+        deepest = max(deepest, out.max())
+    assert deepest < 0.05 * R, deepest                  # pressed into it by less than 5 % of r
+    assert touched > 0                                   # and they did hit it
+
+
+@pytest.mark.parametrize("container, words", [
+    ({"walls": ["x-", "z-"], "cylinder": {"radius": 0.005}}, "leave out x-"),
+    ({"walls": ["z-"], "cylinder": {"radius": 0.02}}, "does not fit"),
+    ({"walls": ["z-"], "cylinder": 0.005}, "expected { radius = R }"),
+])
+def test_cylinder_errors_name_the_key(container, words):
+    case = tomllib.loads((PEER / "case.toml").read_text())
+    case["container"].update(container)
+    with pytest.raises(refdem.ConfigError, match=words):
+        refdem.config.from_dict(case)
+
+
+@pytest.mark.parametrize("shape", ["sphere", "ellipsoid"])
+def test_at_azimuth_zero_the_cylinder_is_the_plane_x_equals_its_radius(shape):
+    """The cylinder's contact is that of its tangent plane at the particle's azimuth: at
+    azimuth 0, the box wall x+ at x = rc, for spheres and (tilted) ellipsoids alike."""
+    from test_refdem_physics import material
+
+    rc = 0.01
+    semi = [[0.002, 0.0016, 0.0012]] if shape == "ellipsoid" else None
+    q = [[0.98, 0.1, 0.15, 0.05]] if shape == "ellipsoid" else None
+    reach = 0.0015 if semi is None else float(np.sqrt(np.sum(
+        (np.array(semi[0]) * sg.quaternion_to_matrix(np.array(q))[0].T[:, 0]) ** 2)))
+    x = np.array([[rc - reach + 3e-6, 0.0, 0.01]])
+    forces = []
+    for container in ({"walls": ["z-"], "cylinder": {"radius": rc}},
+                      {"walls": ["x+", "z-"]}):
+        sim = refdem.Simulation.from_config({
+            "material": material(youngs_modulus=1e8),
+            "particles": {"count": 1, "radius": 0.002 if semi else R,
+                          "shape": shape, "region": {"lo": [-rc, -rc, 0.0], "hi": [rc, rc, 0.02]}},
+            "container": {"lo": [-rc, -rc, 0.0], "hi": [rc, rc, 0.02], **container},
+            "run": {"dt": 1e-7, "steps": 1, "gravity": [0.0, 0.0, 0.0]}}, progress=False,
+            state={"x": x, "radius": [R], "semi": semi, "q": q, "tolerance": 0.01})
+        assert sim.counts[1] == 1                        # one wall contact
+        forces.append((sim.state.F[0].copy(), sim.state.T[0].copy()))
+    (fa, ta), (fb, tb) = forces
+    assert fa[0] < 0
+    np.testing.assert_allclose(fa, fb, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(ta, tb, rtol=1e-12, atol=1e-18)

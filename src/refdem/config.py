@@ -57,6 +57,7 @@ class ContainerConfig:
     walls: tuple = ("x-", "x+", "y-", "y+", "z-")
     youngs_modulus: float | None = None
     poisson_ratio: float | None = None
+    cylinder: float | None = None   # radius of a vertical cylinder wall about the box's axis
 
 
 @dataclass(frozen=True)
@@ -430,8 +431,21 @@ def from_dict(data: dict, source="<dict>") -> Case:
     if not isinstance(walls, list) or any(not isinstance(w, str) or w not in WALL_NAMES
                                           for w in walls):
         _err(src, "container.walls", f"= {walls!r}: expected a list of {', '.join(WALL_NAMES)}")
+    cylinder = c.data.pop("cylinder", None)
+    if cylinder is not None:
+        if not (isinstance(cylinder, dict) and set(cylinder) == {"radius"} and
+                _is_number(cylinder["radius"]) and cylinder["radius"] > 0):
+            _err(src, "container.cylinder", f"= {cylinder!r}: expected {{ radius = R }} (m)")
+        cylinder = float(cylinder["radius"])
+        if 2 * cylinder > min(chi[0] - clo[0], chi[1] - clo[1]) * (1 + 1e-12):
+            _err(src, "container.cylinder", f"radius {cylinder:g} m does not fit the box "
+                                            f"(its axis is the box's vertical centre line)")
+        sides = [w for w in walls if w in ("x-", "x+", "y-", "y+")]
+        if sides:
+            _err(src, "container.walls", f"= {walls!r}: the cylinder is the side wall; leave "
+                                         f"out {', '.join(sides)}")
     container = ContainerConfig(
-        lo=clo, hi=chi, walls=tuple(walls),
+        lo=clo, hi=chi, walls=tuple(walls), cylinder=cylinder,
         youngs_modulus=c.take("youngs_modulus", float, check=pos, finite=False,
                               what="> 0 (Pa; inf for a rigid wall)"),
         poisson_ratio=c.take("poisson_ratio", float, check=lambda v: -1 < v < 0.5,

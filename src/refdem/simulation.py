@@ -97,7 +97,9 @@ class Simulation:
             self.material = Material(m.youngs_modulus, m.poisson_ratio, m.density, m.friction)
             self.r_max = float(radius.max())
             c = case.container
-            self.walls = Walls(c.lo, c.hi, cfg.WALL_NAMES, c.walls, case.walls)
+            self.walls = Walls(c.lo, c.hi, cfg.WALL_NAMES,
+                               c.walls + (("x-",) if c.cylinder else ()), case.walls,
+                               cylinder=c.cylinder)
             self.prm = pack_params(case, radius)
             self.rayleigh = rayleigh_time(radius.min(), self.material)
             # a particle further than this outside the container has left the domain
@@ -283,7 +285,8 @@ class Simulation:
         self.walls.set_motion(motion, self.time)
 
     def wall_rows(self) -> list:
-        """One row per wall of the container: its position along its axis (m), speed into the
+        """One row per wall of the container: its position along its axis (a cylinder: its
+        radius; m), speed into the
         sample (m/s), the force it applies to the particles (N), its area (m^2), the normal
         stress it applies (Pa, compression positive), the servo's target (Pa) and its contact
         count, at the last step (collective)."""
@@ -299,11 +302,12 @@ class Simulation:
                 continue
             axis = k // 2
             area = wl.area(k)
-            fn = float(sums[k, :3] @ wl.n[k])
+            fn = float(sums[k, K.W_FN])
             target = float(K.table_value(t, wa.tt[k], wa.tv[k], wa.tn[k])) \
                 if wa.mode[k] == K.SERVO else float("nan")
             rows.append({"step": self.step, "time": self.time, "wall": name,
-                         "position": float(wl.p[k, axis]), "speed": float(wa.speed[k]),
+                         "position": float(wa.rad[k] if wa.kind[k] == K.CYLINDER
+                                           else wl.p[k, axis]), "speed": float(wa.speed[k]),
                          "fx": float(sums[k, 0]), "fy": float(sums[k, 1]),
                          "fz": float(sums[k, 2]), "area": area, "stress": fn / area,
                          "target": target, "contacts": int(round(sums[k, K.W_COUNT]))})

@@ -250,7 +250,7 @@ class Walls:
     read and move (``p`` is its array: a moving wall's point moves), set up from the case's
     wall motions (:class:`refdem.config.WallMotion`)."""
 
-    def __init__(self, lo, hi, names, present, motions=()):
+    def __init__(self, lo, hi, names, present, motions=(), cylinder=None):
         self.lo, self.hi = np.asarray(lo, float), np.asarray(hi, float)
         self.p = np.zeros((6, 3))
         self.n = np.zeros((6, 3))
@@ -265,7 +265,15 @@ class Walls:
         self.arrays = K.WallArrays(self.p, self.n, self.on, np.zeros(6), np.zeros(6, np.int64),
                                    np.zeros((6, width)), np.zeros((6, width)),
                                    np.ones(6, np.int64), np.zeros(6), np.zeros(6), np.zeros(6),
-                                   np.zeros(6), np.zeros((6, 5)))
+                                   np.zeros(6), np.zeros((6, 6)), np.zeros(6, np.int64),
+                                   np.zeros(6))
+        if cylinder is not None:     # a vertical cylinder of this radius takes the x- slot
+            wa = self.arrays
+            wa.kind[0], wa.rad[0] = K.CYLINDER, float(cylinder)
+            self.p[0] = 0.5 * (self.lo + self.hi)
+            self.n[0] = 0.0
+            self.on[0] = True
+            self.names[0] = "cylinder"
         self.moving = False
         for m in motions:
             self.set_motion(m)
@@ -304,7 +312,7 @@ class Walls:
 
     def area(self, k):
         """The area (m^2) of wall ``k``'s face of the box now."""
-        return float(K.wall_area(self.p, k))
+        return float(K.wall_area(self.p, k, self.arrays.kind, self.arrays.rad))
 
     def stresses(self):
         """The normal stress (Pa, compression positive) each wall applied at the last step."""
@@ -318,6 +326,14 @@ class Walls:
         for k in range(6):
             if not self.on[k]:
                 continue
+            if self.arrays.kind[k] == K.CYLINDER:
+                gap = self.arrays.rad[k] - np.hypot(x[:, 0] - self.p[k, 0], x[:, 1] - self.p[k, 1])
+                reach = radius if rot is None else np.sqrt(   # the support along the radius
+                    np.sum((ellipsoids[0] * np.einsum("nji,nj->ni", rot, _radial(x, self.p[k])))
+                           ** 2, axis=1))
+                if np.any(gap < reach - tolerance * radius):
+                    return int(np.argmin(gap - reach)), self.names[k]
+                continue
             gap = (x - self.p[k]) @ self.n[k]
             reach = radius
             if rot is not None:
@@ -326,3 +342,13 @@ class Walls:
             if np.any(gap < reach - tolerance * radius):
                 return int(np.argmin(gap - reach)), self.names[k]
         return None
+
+
+def _radial(x, centre):
+    """Unit horizontal vectors from a vertical axis through ``centre`` to the points x."""
+    d = np.zeros_like(x)
+    d[:, :2] = x[:, :2] - centre[:2]
+    norm = np.linalg.norm(d, axis=1)
+    d[norm > 0] /= norm[norm > 0, None]
+    d[norm == 0, 0] = 1.0
+    return d

@@ -32,8 +32,8 @@ from ..physics.hertz_mindlin import contact
 from .spheres import (C_CROSS, C_PAIRS, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, OK, P_DT,
                       P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_LOCAL, P_MU, P_MU_W,
                       P_RSTAR, P_RT, P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, add_pair_force,
-                      check_finite, damped, move_walls, record_contact, wall_speeds, wall_sum,
-                      weights)
+                      CYLINDER, check_finite, cylinder_plane, damped, move_walls, record_contact,
+                      wall_speeds, wall_sum, weights)
 
 
 @njit
@@ -296,13 +296,18 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
         for k in range(walls_p.shape[0]):
             if not (mask >> k) & 1:
                 continue
-            m0 = walls_n[k, 0]
-            m1 = walls_n[k, 1]
-            m2 = walls_n[k, 2]
+            if wa.kind[k] == CYLINDER:      # the tangent plane at the centre's azimuth
+                q0, q1, q2, m0, m1, m2 = cylinder_plane(wa, k, x[i, 0], x[i, 1], x[i, 2])
+            else:
+                q0 = walls_p[k, 0]
+                q1 = walls_p[k, 1]
+                q2 = walls_p[k, 2]
+                m0 = walls_n[k, 0]
+                m1 = walls_n[k, 1]
+                m2 = walls_n[k, 2]
             d, c0, c1, c2, rad = wall_geometry(
                 x[i, 0], x[i, 1], x[i, 2], M[i, 0], M[i, 1], M[i, 2], M[i, 3], M[i, 4], M[i, 5],
-                semi[i, 0] * semi[i, 1] * semi[i, 2], walls_p[k, 0], walls_p[k, 1],
-                walls_p[k, 2], m0, m1, m2)
+                semi[i, 0] * semi[i, 1] * semi[i, 2], q0, q1, q2, m0, m1, m2)
             if d <= 0.0:
                 whist[i, k, 0] = 0.0
                 whist[i, k, 1] = 0.0
@@ -336,8 +341,8 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
             T[i, 0] += la1 * f2 - la2 * f1
             T[i, 1] += la2 * f0 - la0 * f2
             T[i, 2] += la0 * f1 - la1 * f0
-            wall_sum(sums, k, f0, f1, f2, 2.0 * estar_w * math.sqrt(rad * d), mass[i], prm[P_XI],
-                     dt)
+            wall_sum(sums, k, f0, f1, f2, m0, m1, m2, 2.0 * estar_w * math.sqrt(rad * d), mass[i],
+                     prm[P_XI], dt)
             if xir > 0.0:
                 eta = xir * 2.0 * math.sqrt(2.0 * prm[P_ESTAR_W] * math.sqrt(rad * d) * rad * rad *
                                             inertia[i])

@@ -51,14 +51,18 @@ Record = namedtuple("Record", "a b point force")
 # motion: ``speed`` along ``n`` now (m/s), ``mode`` (FIXED, MOVING: ``speed`` from the table
 # (``tt``, ``tv``, ``tn`` points) of time; SERVO: the table gives the target normal stress and
 # the speed follows it), the servo's ``gain``, ``vmax`` and the ``integral`` part of its speed;
-# ``travel`` since the last list build; ``sums`` of this step's wall contacts: the force on the particles (3), the normal force
-# one step at unit speed adds (``wall_sum``), their count
-WallArrays = namedtuple("WallArrays",
-                        "p n on speed mode tt tv tn gain vmax integral travel sums")
+# ``travel`` since the last list build; ``sums`` of this step's wall contacts: the force on the
+# particles (3), the normal force one step at unit speed adds (``wall_sum``), their count, and
+# the normal force
+# ``kind``: PLANE, or CYLINDER (a vertical cylinder of radius ``rad`` about the axis through
+# ``p``, its inward normal towards the axis)
+WallArrays = namedtuple(
+    "WallArrays", "p n on speed mode tt tv tn gain vmax integral travel sums kind rad")
+PLANE, CYLINDER = range(2)
 # the servo's integral gain, as a share of its proportional gain
 SERVO_INTEGRAL = 0.1
 FIXED, MOVING, SERVO = range(3)
-W_FX, W_FY, W_FZ, W_STIFF, W_COUNT = range(5)
+W_FX, W_FY, W_FZ, W_STIFF, W_COUNT, W_FN = range(6)
 
 # the forward half-shell of neighbour cells (row 0 unused: the cell itself)
 SHELL = np.array([(0, 0, 0)] + [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1)
@@ -238,9 +242,13 @@ def wall_masks(x, radius, nown, skin, wa, near):
         mask = 0
         for k in range(walls_p.shape[0]):
             if wa.on[k]:
-                dist = (x[i, 0] - walls_p[k, 0]) * walls_n[k, 0] + \
-                    (x[i, 1] - walls_p[k, 1]) * walls_n[k, 1] + \
-                    (x[i, 2] - walls_p[k, 2]) * walls_n[k, 2]
+                if wa.kind[k] == CYLINDER:
+                    q0, q1, q2, m0, m1, m2 = cylinder_plane(wa, k, x[i, 0], x[i, 1], x[i, 2])
+                    dist = (x[i, 0] - q0) * m0 + (x[i, 1] - q1) * m1 + (x[i, 2] - q2) * m2
+                else:
+                    dist = (x[i, 0] - walls_p[k, 0]) * walls_n[k, 0] + \
+                        (x[i, 1] - walls_p[k, 1]) * walls_n[k, 1] + \
+                        (x[i, 2] - walls_p[k, 2]) * walls_n[k, 2]
                 if dist < radius[i] + skin:
                     mask |= 1 << k
         near[i] = mask
@@ -539,11 +547,15 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy,
             if not (mask >> k) & 1:
                 continue
             # inward unit normal m; the contact normal from the particle to the wall is -m
-            m0 = walls_n[k, 0]
-            m1 = walls_n[k, 1]
-            m2 = walls_n[k, 2]
-            dist = (x[i, 0] - walls_p[k, 0]) * m0 + (x[i, 1] - walls_p[k, 1]) * m1 + \
-                (x[i, 2] - walls_p[k, 2]) * m2
+            if wa.kind[k] == CYLINDER:           # the tangent plane at the particle's azimuth
+                q0, q1, q2, m0, m1, m2 = cylinder_plane(wa, k, x[i, 0], x[i, 1], x[i, 2])
+                dist = (x[i, 0] - q0) * m0 + (x[i, 1] - q1) * m1 + (x[i, 2] - q2) * m2
+            else:
+                m0 = walls_n[k, 0]
+                m1 = walls_n[k, 1]
+                m2 = walls_n[k, 2]
+                dist = (x[i, 0] - walls_p[k, 0]) * m0 + (x[i, 1] - walls_p[k, 1]) * m1 + \
+                    (x[i, 2] - walls_p[k, 2]) * m2
             d = radius[i] - dist
             if d <= 0.0:
                 whist[i, k, 0] = 0.0
@@ -580,8 +592,8 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy,
             T[i, 0] += li * (n1 * f2 - n2 * f1)
             T[i, 1] += li * (n2 * f0 - n0 * f2)
             T[i, 2] += li * (n0 * f1 - n1 * f0)
-            wall_sum(sums, k, f0, f1, f2, 2.0 * estar_w * math.sqrt(radius[i] * d), mass[i],
-                     prm[P_XI], dt)
+            wall_sum(sums, k, f0, f1, f2, m0, m1, m2, 2.0 * estar_w * math.sqrt(radius[i] * d),
+                     mass[i], prm[P_XI], dt)
             if record:
                 record_contact(rec_w, nwall, i, k, x[i, 0] + li * n0,
                                x[i, 1] + li * n1, x[i, 2] + li * n2, f0, f1, f2)
@@ -594,15 +606,34 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy,
 
 
 @njit
-def wall_sum(sums, k, f0, f1, f2, kn, mass, xi, dt):
-    """One wall contact into its wall's sums: the force on the particle, and the normal force
-    that one step of the wall at unit speed adds to it: ``k_n dt`` by the overlap (``k_n`` the
-    stiffness dF/d(overlap)) plus ``c_n`` by the damping (``c_n = 2 xi sqrt(m k_n)``)."""
+def wall_sum(sums, k, f0, f1, f2, m0, m1, m2, kn, mass, xi, dt):
+    """One wall contact into its wall's sums: the force on the particle, its normal part along
+    the wall's inward normal ``m`` there, and the normal force that one step of the wall at unit
+    speed adds to it: ``k_n dt`` by the overlap (``k_n`` the stiffness dF/d(overlap)) plus
+    ``c_n`` by the damping (``c_n = 2 xi sqrt(m k_n)``)."""
     sums[k, W_FX] += f0
     sums[k, W_FY] += f1
     sums[k, W_FZ] += f2
+    sums[k, W_FN] += f0 * m0 + f1 * m1 + f2 * m2
     sums[k, W_STIFF] += kn * dt + 2.0 * xi * math.sqrt(mass * kn)
     sums[k, W_COUNT] += 1.0
+
+
+@njit
+def cylinder_plane(wa, k, x0, x1, x2):
+    """The tangent plane of cylinder wall ``k`` at the azimuth of the point x: a point of it
+    (on the cylinder, at x's height) and its inward unit normal (towards the axis)."""
+    d0 = x0 - wa.p[k, 0]
+    d1 = x1 - wa.p[k, 1]
+    rho = math.sqrt(d0 * d0 + d1 * d1)
+    if rho > 0.0:
+        u0 = d0 / rho
+        u1 = d1 / rho
+    else:
+        u0 = 1.0
+        u1 = 0.0
+    r = wa.rad[k]
+    return wa.p[k, 0] + r * u0, wa.p[k, 1] + r * u1, x2, -u0, -u1, 0.0
 
 
 @njit
@@ -619,9 +650,12 @@ def table_value(t, tt, tv, n):
 
 
 @njit
-def wall_area(p, k):
-    """The area of the box face of wall ``k`` now: the product of the box's extents (from the
-    walls' current positions) along the two other axes."""
+def wall_area(p, k, kind, rad):
+    """The area of wall ``k`` now: a box face's is the product of the box's extents (from the
+    walls' current positions) along the two other axes; a cylinder's, its circumference times
+    the height between the floor and lid planes."""
+    if kind[k] == CYLINDER:
+        return 2.0 * math.pi * rad[k] * (p[5, 2] - p[4, 2])
     a = k // 2
     area = 1.0
     for b in range(3):
@@ -634,9 +668,7 @@ def wall_area(p, k):
 def wall_stress(wa, k):
     """The normal stress wall ``k`` applies now (Pa, compression positive): the normal force
     of its contacts on the particles over its area."""
-    fn = wa.sums[k, W_FX] * wa.n[k, 0] + wa.sums[k, W_FY] * wa.n[k, 1] + \
-        wa.sums[k, W_FZ] * wa.n[k, 2]
-    return fn / wall_area(wa.p, k)
+    return wa.sums[k, W_FN] / wall_area(wa.p, k, wa.kind, wa.rad)
 
 
 @njit
@@ -658,7 +690,7 @@ def wall_speeds(wa, t, dt):
             stiff = wa.sums[k, W_STIFF]
             vmax = wa.vmax[k]
             if stiff > 0.0:
-                ue = (target - wall_stress(wa, k)) * wall_area(wa.p, k) / stiff
+                ue = (target - wall_stress(wa, k)) * wall_area(wa.p, k, wa.kind, wa.rad) / stiff
                 wa.integral[k] = min(max(wa.integral[k] + SERVO_INTEGRAL * wa.gain[k] * ue,
                                          -vmax), vmax)
                 u = wa.integral[k] + wa.gain[k] * ue
