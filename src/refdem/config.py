@@ -317,15 +317,31 @@ def _particles_from(src, p) -> ParticlesConfig:
                            frame=frame, format=fmt, options=dict(options))
 
 
+_LAST_BED = {}      # the last bed read: the case, the placement and a restart's check share it
+
+
 def read_bed(src, path, frame=-1, fmt=None, options=None):
-    """The frame of a bed file a case starts from, as a stressgrid Snapshot; a file that cannot
-    be read is a ConfigError naming the case and the file."""
+    """The frame of a bed file a case starts from, as a stressgrid Snapshot (read once while
+    the file is unchanged); a file that cannot be read is a ConfigError naming the case and
+    the file."""
     import stressgrid as sg
 
     try:
-        return sg.read(path, format=fmt, frame=frame, **(options or {}))
+        st = Path(path).stat()
+        key = (str(Path(path).resolve()), st.st_mtime_ns, st.st_size, frame, fmt,
+               repr(sorted((options or {}).items())))
+    except OSError:
+        key = None
+    if key is not None and key in _LAST_BED:
+        return _LAST_BED[key]
+    try:
+        snap = sg.read(path, format=fmt, frame=frame, **(options or {}))
     except (sg.StressgridError, OSError, ValueError, TypeError) as exc:
         _err(src, "particles.from", f"= {path!r} cannot be read: {exc}")
+    _LAST_BED.clear()
+    if key is not None:
+        _LAST_BED[key] = snap
+    return snap
 
 
 def table_of(src, key, value, what):

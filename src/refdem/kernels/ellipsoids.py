@@ -32,8 +32,8 @@ from ..physics.hertz_mindlin import contact
 from .spheres import (C_CROSS, C_PAIRS, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, OK, P_DT,
                       P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_LOCAL, P_MU, P_MU_W,
                       P_RSTAR, P_RT, P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, add_pair_force,
-                      CYLINDER, check_finite, cylinder_plane, damped, move_walls, record_contact,
-                      wall_speeds, wall_sum, weights)
+                      CYLINDER, check_finite, cylinder_plane, damped_pair, move_walls,
+                      record_contact, wall_speeds, wall_sum, weights)
 
 
 @njit
@@ -111,12 +111,8 @@ def kick(v, L, w, F, T, mass, q, ib, semi, M, nown, h, alpha, energy):
     for i in range(nown):
         im = h / mass[i]
         for a in range(3):
-            f = F[i, a]
-            t = T[i, a]
-            if alpha > 0.0:
-                e += alpha * (abs(f * v[i, a]) + abs(t * w[i, a])) * h
-                f = damped(f, v[i, a], alpha)
-                t = damped(t, w[i, a], alpha)
+            f, t, work = damped_pair(F[i, a], T[i, a], v[i, a], w[i, a], alpha, h)
+            e += work
             v[i, a] += f * im
             L[i, a] += t * h
     energy[E_DAMP] += e
@@ -133,12 +129,8 @@ def kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, h, dt, x_ref, half2
     for i in range(nown):
         im = h / mass[i]
         for a in range(3):
-            f = F[i, a]
-            t = T[i, a]
-            if alpha > 0.0:
-                e += alpha * (abs(f * v[i, a]) + abs(t * w[i, a])) * h
-                f = damped(f, v[i, a], alpha)
-                t = damped(t, w[i, a], alpha)
+            f, t, work = damped_pair(F[i, a], T[i, a], v[i, a], w[i, a], alpha, h)
+            e += work
             v[i, a] += f * im
             L[i, a] += t * h
             x[i, a] += v[i, a] * dt

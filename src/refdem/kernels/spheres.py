@@ -755,6 +755,17 @@ def damped(f, v, alpha):
 
 
 @exact_njit
+def damped_pair(f, t, v, w, alpha, h):
+    """One component of a particle's force ``f`` and torque ``t`` as a kick of ``h`` uses them:
+    with local damping ``alpha > 0``, each :func:`damped` against its velocity ``v`` (angular
+    velocity ``w``); and the work the damping removes, ``alpha (|f v| + |t w|) h``."""
+    if alpha > 0.0:
+        return damped(f, v, alpha), damped(t, w, alpha), \
+            alpha * (abs(f * v) + abs(t * w)) * h
+    return f, t, 0.0
+
+
+@exact_njit
 def kick(v, w, F, T, mass, inertia, nown, h, alpha, energy):
     """Half (or whole) kick of the owned particles: v += F/m h, w += T/I h (spheres: no
     gyroscopic term). With local damping ``alpha > 0`` each component of F and T is
@@ -765,12 +776,8 @@ def kick(v, w, F, T, mass, inertia, nown, h, alpha, energy):
         im = h / mass[i]
         ii = h / inertia[i]
         for a in range(3):
-            f = F[i, a]
-            t = T[i, a]
-            if alpha > 0.0:
-                e += alpha * (abs(f * v[i, a]) + abs(t * w[i, a])) * h
-                f = damped(f, v[i, a], alpha)
-                t = damped(t, w[i, a], alpha)
+            f, t, work = damped_pair(F[i, a], T[i, a], v[i, a], w[i, a], alpha, h)
+            e += work
             v[i, a] += f * im
             w[i, a] += t * ii
     energy[E_DAMP] += e
@@ -787,12 +794,8 @@ def kick_drift(x, v, w, F, T, mass, inertia, nown, h, dt, x_ref, half2, alpha, e
         im = h / mass[i]
         ii = h / inertia[i]
         for a in range(3):
-            f = F[i, a]
-            t = T[i, a]
-            if alpha > 0.0:
-                e += alpha * (abs(f * v[i, a]) + abs(t * w[i, a])) * h
-                f = damped(f, v[i, a], alpha)
-                t = damped(t, w[i, a], alpha)
+            f, t, work = damped_pair(F[i, a], T[i, a], v[i, a], w[i, a], alpha, h)
+            e += work
             v[i, a] += f * im
             w[i, a] += t * ii
             x[i, a] += v[i, a] * dt
