@@ -314,10 +314,6 @@ class Walls:
         """The area (m^2) of wall ``k``'s face of the box now."""
         return float(K.wall_area(self.p, k, self.arrays.kind, self.arrays.rad))
 
-    def stresses(self):
-        """The normal stress (Pa, compression positive) each wall applied at the last step."""
-        return np.array([K.wall_stress(self.arrays, k) for k in range(6)])
-
     def first_overlap(self, x, radius, ellipsoids=None, tolerance=0.0):
         """``(row, wall name)`` of the first particle that overlaps a wall by more than
         ``tolerance`` times its radius, or None. Spheres reach ``radius`` from their centre;
