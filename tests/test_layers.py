@@ -14,7 +14,8 @@ SRC = Path(__file__).resolve().parents[1] / "src"
 LAYERS = [
     ("base", {"config", "errors", "placement", "_numba"}),
     ("contact laws and shapes", {"physics", "physics.hertz_mindlin", "physics.ellipsoid"}),
-    ("kernels", {"kernels", "kernels.spheres", "kernels.ellipsoids"}),
+    ("kernels", {"kernels", "kernels.spheres", "kernels.ellipsoids", "kernels.cell",
+                 "kernels.stepping"}),
     ("parallel and parameters", {"parallel", "materials"}),
     ("state and model", {"state", "neighbours", "shapes"}),
     ("observation and files", {"observe", "writers", "checkpoint"}),

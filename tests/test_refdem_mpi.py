@@ -288,6 +288,44 @@ def test_moving_and_servo_walls_under_mpi(tmp_path):
     np.testing.assert_allclose(lid2.stress, lid1.stress, rtol=1e-3, atol=1.0)
 
 
+PERIODIC = AGITATED.format(steps=2000, every=0, checkpoint=0, blocks="").replace(
+    'walls = ["x-", "x+", "y-", "y+", "z-", "z+"]', 'periodic = "xy"\nwalls = ["z-", "z+"]').replace(
+    'formula = "bagi"', 'formula = "bagi"\nbounds = "container"')
+
+
+def test_periodic_cells_are_bitwise_independent_of_the_rank_count(tmp_path):
+    """Periodic along x and y: on 2 ranks a block's two x-neighbours are one rank (two image
+    codes), on 3 the ends of the row meet across the face; the same trajectory as on 1 rank, and
+    the in-run stress equals stressgrid's on the gathered (periodic) snapshot."""
+    case = write_case(tmp_path / "case.toml", PERIODIC)
+    assert 'periodic = "xy"' in PERIODIC
+    ref = None
+    for p in (1, 2, 3):
+        run(p, case, tmp_path / f"p{p}")
+        snap = sg.read(tmp_path / f"p{p}" / "final.h5")
+        assert snap.meta["periodic"] == (True, True, False)
+        if ref is None:
+            ref = snap
+            continue
+        assert int(info(tmp_path / f"p{p}")["migrated"]) > 50
+        np.testing.assert_array_equal(snap.ids, ref.ids)
+        np.testing.assert_array_equal(np.c_[snap.x], np.c_[ref.x])
+        np.testing.assert_array_equal(snap.v, ref.v)
+        np.testing.assert_array_equal(snap.w, ref.w)
+        assert snap.n_contacts == ref.n_contacts
+    # contacts across the periodic faces: branch vectors longer than half the box by plain
+    # differences
+    d = np.abs(ref.x[ref.contact_j] - ref.x[ref.contact_i])
+    assert (d[:, 0] > 0.012).sum() + (d[:, 1] > 0.009).sum() > 5
+    expect = sg.grid_stress(ref, "bagi", (3, 2, 2), bounds=ref.meta["domain"]).to_frame()
+    got = pd.read_csv(tmp_path / "p3" / "grid_stress.csv")
+    got = got[got["step"] == 2000]
+    for c in ("s_xx", "s_zz", "s_xz", "s_zx", "count"):
+        scale = np.abs(expect[c]).max()
+        np.testing.assert_allclose(got[c].to_numpy(), expect[c].to_numpy(), rtol=1e-9,
+                                   atol=1e-12 * scale)
+
+
 def test_the_automatic_layout_does_not_cut_the_gravity_axis():
     from refdem.parallel import auto_blocks
 

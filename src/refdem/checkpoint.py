@@ -33,6 +33,9 @@ DATASETS = {"ids": (), "radius": (), "x": (3,), "v": (3,), "w": (3,), "whist": (
 ELLIPSOID_DATASETS = {"semi": (3,), "q": (4,), "L": (3,)}
 # the walls' positions and speeds (moving walls; absent from files of earlier versions)
 WALL_DATASETS = {"wall_p": (6, 3), "wall_speed": (6,), "wall_integral": (6,)}
+# a periodic cell's lo, lengths, strain rates and servo integrals, one row each (periodic runs)
+CELL_DATASETS = {"cell": (4, 3)}
+FIXED_SHAPES = {**WALL_DATASETS, **CELL_DATASETS}
 
 
 @dataclass
@@ -132,6 +135,8 @@ def _read(p, f, h5py):
         names.update(ELLIPSOID_DATASETS)
     if any(k in f for k in WALL_DATASETS):
         names.update(WALL_DATASETS)
+    if "cell" in f:
+        names.update(CELL_DATASETS)
     arrays = {}
     for name in names:
         if name not in f:
@@ -157,8 +162,8 @@ def _read(p, f, h5py):
             want = (arrays["slots"].shape[0], 5) if arrays["slots"].ndim == 2 else (0, 5)
         elif name == "energy":
             want = (3,)
-        elif name in WALL_DATASETS:
-            want = WALL_DATASETS[name]
+        elif name in FIXED_SHAPES:
+            want = FIXED_SHAPES[name]
         if arrays[name].shape != want:
             _fail(p, f"dataset '{name}' has shape {arrays[name].shape}, expected {want}")
         if not np.all(np.isfinite(arrays[name])):
@@ -251,7 +256,7 @@ def check_case(ck: Checkpoint, case, overrides=False):
 
 
 def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, walls=None,
-          overwrite=False):
+          overwrite=False, cell=None):
     """Write a checkpoint (rank 0; ``rows`` in id order as ``save_checkpoint`` gathers them, in
     :data:`refdem.state.CHECKPOINT`'s columns)
     through an atomic output: a failed or interrupted write leaves no file under ``path``."""
@@ -282,6 +287,8 @@ def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, walls=N
                 f[name] = rows[:, c[name]]
         if walls is not None:
             f["wall_p"], f["wall_speed"], f["wall_integral"] = walls
+        if cell is not None:
+            f["cell"] = cell
     return Path(path)
 
 
@@ -308,8 +315,11 @@ def save(sim, path, overwrite=False):
             slots = slots[np.lexsort((slots[:, 1], slots[:, 0]))]
             wa = sim.walls.arrays
             walls = (wa.p, wa.speed, wa.integral) if sim.walls.moving else None
+            ca = sim.cell.arrays
+            cell = np.stack([ca.lo, ca.length, ca.rate, ca.integral]) if sim.cell.periodic \
+                else None
             write(p, sim.step, sim.time, sim.case, sim.size, rows, slots, energy,
-                  st.ellipsoid, walls, overwrite=overwrite)
+                  st.ellipsoid, walls, overwrite=overwrite, cell=cell)
     return p
 
 

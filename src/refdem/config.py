@@ -58,6 +58,7 @@ class ContainerConfig:
     youngs_modulus: float | None = None
     poisson_ratio: float | None = None
     cylinder: float | None = None   # radius of a vertical cylinder wall about the box's axis
+    periodic: tuple = (False, False, False)   # the box is a periodic cell along these axes
 
 
 @dataclass(frozen=True)
@@ -123,6 +124,20 @@ class WallMotion:
 
 
 @dataclass(frozen=True)
+class CellMotion:
+    """``[cell.x]``: how a periodic axis of the cell deforms, about its centre. ``mode`` "rate":
+    ``table`` gives its true strain rate (1/s, positive: extension); "stress": ``table`` gives
+    the normal stress (Pa, compression positive) a servo holds, at a strain rate of at most
+    ``max_rate``, correcting ``gain`` of the stress error per step. Tables as in
+    :class:`WallMotion`."""
+    axis: str
+    mode: str
+    table: tuple
+    gain: float = 0.25
+    max_rate: float = 1.0
+
+
+@dataclass(frozen=True)
 class Case:
     material: MaterialConfig
     particles: ParticlesConfig
@@ -134,6 +149,7 @@ class Case:
     parallel: ParallelConfig = field(default_factory=ParallelConfig)
     source: str = "<dict>"
     walls: tuple = ()           # WallMotion of the walls that move
+    cell: tuple = ()            # CellMotion of the periodic axes that deform
 
 
 def _err(src, key, msg):
@@ -360,6 +376,25 @@ def table_of(src, key, value, what):
     return table
 
 
+def _motion(src, key, spec, cls, prescribed, unit, limit, limit_unit, servo):
+    """(mode, table, gain, limit) of a [walls."name"] or [cell.x] table: ``prescribed`` (a
+    speed or rate, in ``unit``) or ``stress`` (a servo, with ``gain`` and ``limit``)."""
+    w = _Section(src, key, spec, cls)
+    kinds = [k for k in (prescribed, "stress") if k in w.data]
+    if len(kinds) != 1:
+        _err(src, key, f"needs one of {prescribed} = ({unit}) or stress = (Pa, compression "
+                       f"positive)")
+    mode = kinds[0]
+    table = table_of(src, f"{key}.{mode}", w.data.pop(mode),
+                     unit.split(",")[0] if mode == prescribed else "Pa")
+    gain = w.take("gain", float, check=lambda v: 0 < v <= 1, what="in (0, 1]")
+    most = w.take(limit, float, check=lambda v: v > 0, what=f"> 0 ({limit_unit})")
+    if mode == prescribed and ("gain" in spec or limit in spec):
+        _err(src, key, f"gain and {limit} belong to {servo} (stress = ...)")
+    w.done()
+    return mode, table, gain, most
+
+
 def _wall_motions(src, data, container):
     """[walls."name"] tables: each present wall that moves, with a velocity or a stress."""
     if not isinstance(data, dict):
@@ -372,20 +407,34 @@ def _wall_motions(src, data, container):
         if name not in container.walls:
             _err(src, key, f"moves a wall the container does not have (container.walls = "
                            f"{list(container.walls)})")
-        w = _Section(src, key, spec, WallMotion)
-        kinds = [k for k in ("velocity", "stress") if k in w.data]
-        if len(kinds) != 1:
-            _err(src, key, "needs one of velocity = (m/s, into the sample) or stress = (Pa, "
-                           "compression positive)")
-        mode = kinds[0]
-        table = table_of(src, f"{key}.{mode}", w.data.pop(mode),
-                          "m/s" if mode == "velocity" else "Pa")
-        gain = w.take("gain", float, check=lambda v: 0 < v <= 1, what="in (0, 1]")
-        vmax = w.take("max_speed", float, check=lambda v: v > 0, what="> 0 (m/s)")
-        if mode == "velocity" and ("gain" in spec or "max_speed" in spec):
-            _err(src, key, "gain and max_speed belong to a servo wall (stress = ...)")
-        w.done()
-        out.append(WallMotion(name, mode, table, gain, vmax))
+        out.append(WallMotion(name, *_motion(src, key, spec, WallMotion, "velocity",
+                                             "m/s, into the sample", "max_speed", "m/s",
+                                             "a servo wall")))
+    return tuple(out)
+
+
+def _cell_motions(src, data, container):
+    """[cell.x] tables: each periodic axis that deforms, at a strain rate or to a stress."""
+    if not isinstance(data, dict):
+        _err(src, "cell", "must be a table of periodic axes, e.g. [cell.x]")
+    out = []
+    for axis, spec in data.items():
+        key = f"cell.{axis}"
+        if axis not in ("x", "y", "z"):
+            _err(src, key, "is not an axis, expected x, y or z")
+        if not container.periodic["xyz".index(axis)]:
+            _err(src, key, f"deforms an axis the cell is not periodic along (container.periodic "
+                           f"= {''.join(a for a, on in zip('xyz', container.periodic) if on)!r})")
+        out.append(CellMotion(axis, *_motion(src, key, spec, CellMotion, "rate",
+                                             "1/s, true strain rate, positive: extension",
+                                             "max_rate", "1/s", "a stress-controlled axis")))
+    if any(m.mode == "stress" for m in out):
+        for a in range(3):
+            if not container.periodic[a] and not {f"{'xyz'[a]}-", f"{'xyz'[a]}+"} <= \
+                    set(container.walls):
+                _err(src, "cell", f"a stress-controlled cell needs its volume: walls on both "
+                                  f"sides of {'xyz'[a]} (container.walls), or periodic "
+                                  f"{'xyz'[a]}")
     return tuple(out)
 
 
@@ -443,7 +492,14 @@ def from_dict(data: dict, source="<dict>") -> Case:
     clo, chi = c.take("lo", "vec3"), c.take("hi", "vec3")
     if not all(h > lo for lo, h in zip(clo, chi)):
         _err(src, "container", "hi must exceed lo on every axis")
-    walls = c.data.pop("walls", ["x-", "x+", "y-", "y+", "z-"])
+    periodic = c.data.pop("periodic", "")
+    if not (isinstance(periodic, str) and set(periodic) <= set("xyz") and
+            len(set(periodic)) == len(periodic)):
+        _err(src, "container.periodic", f"= {periodic!r}: expected the periodic axes, e.g. "
+                                        f"\"xy\" or \"xyz\"")
+    # by default the five walls of an open box, less those across the periodic axes
+    walls = c.data.pop("walls", [w for w in ["x-", "x+", "y-", "y+", "z-"]
+                                 if not isinstance(periodic, str) or w[0] not in periodic])
     if not isinstance(walls, list) or any(not isinstance(w, str) or w not in WALL_NAMES
                                           for w in walls):
         _err(src, "container.walls", f"= {walls!r}: expected a list of {', '.join(WALL_NAMES)}")
@@ -460,8 +516,15 @@ def from_dict(data: dict, source="<dict>") -> Case:
         if sides:
             _err(src, "container.walls", f"= {walls!r}: the cylinder is the side wall; leave "
                                          f"out {', '.join(sides)}")
+    across = [w for w in walls if w[0] in periodic]
+    if across:
+        _err(src, "container.walls", f"= {walls!r}: the cell is periodic along "
+                                     f"{periodic!r}; leave out {', '.join(across)}")
+    if cylinder is not None and set(periodic) & {"x", "y"}:
+        _err(src, "container.cylinder", "a cylinder wall cannot be periodic along x or y")
     container = ContainerConfig(
         lo=clo, hi=chi, walls=tuple(walls), cylinder=cylinder,
+        periodic=tuple(a in periodic for a in "xyz"),
         youngs_modulus=c.take("youngs_modulus", float, check=pos, finite=False,
                               what="> 0 (Pa; inf for a rigid wall)"),
         poisson_ratio=c.take("poisson_ratio", float, check=lambda v: -1 < v < 0.5,
@@ -533,12 +596,13 @@ def from_dict(data: dict, source="<dict>") -> Case:
                           settle=t.take("settle", bool))
         t.done()
     walls = _wall_motions(src, top.data.pop("walls", {}), container)
+    cell = _cell_motions(src, top.data.pop("cell", {}), container)
     top.done()
     if material.rolling_damping > 0 and particles.shape != "ellipsoid":
         _err(src, "material.rolling_damping", "applies to ellipsoid contacts only "
                                                "(particles.shape = \"ellipsoid\")")
     return Case(material, particles, container, run, output, grid, trim, parallel, source,
-                walls)
+                walls, cell)
 
 
 def load(path) -> Case:

@@ -65,53 +65,67 @@ def snapshot_of(sim, rows):
         contacts[name] = crow[:, 2 + k]
         walls[name] = wrow[:, 2 + k]
     return sg.Snapshot(p, contacts, walls, gravity=sim.gravity, time=sim.time,
-                       step=sim.step, walls=True, domain=(sim.walls.lo, sim.walls.hi),
+                       step=sim.step, walls=True, domain=sim.domain_box(),
+                       periodic=tuple(sim.cell.on),
                        source={"format": "refdem", "case": sim.case.source})
 
 
 def local_snapshot(sim) -> sg.Snapshot:
     """This rank's owned particles and ghosts with every contact it computed (for
-    ``stressgrid.partial_sums(..., owned=...)``); the ghosts' accelerations are zero."""
+    ``stressgrid.partial_sums(..., owned=...)``); the ghosts' accelerations are zero. In a
+    periodic run a particle may be here twice (owned and an image, or two images): the first
+    row of each id is kept, and the snapshot's periodic cell gives the branch vectors."""
     st, pl = sim.state, sim.pairs
     nloc, n = len(st.gid), st.nown
+    keep = slice(None)
+    if sim.cell.periodic:
+        keep = np.sort(np.unique(st.gid, return_index=True)[1])
     acc = np.zeros((nloc, 3))
     dw = np.zeros((nloc, 3))
     acc[:n] = st.F[:n] / st.mass[:n, None]
     dw[:n] = sim.model.angular_acceleration(st)
-    p = {"id": st.gid, "mass": st.mass}
+    p = {"id": st.gid[keep], "mass": st.mass[keep]}
     if st.ellipsoid:
         for k, c in enumerate("abc"):
-            p[c] = st.semi[:, k]
-        q = st.q / np.linalg.norm(st.q, axis=1)[:, None]
+            p[c] = st.semi[keep, k]
+        q = st.q[keep] / np.linalg.norm(st.q[keep], axis=1)[:, None]
         for k in range(4):
             p[f"q{k}"] = q[:, k]
     else:
-        p["radius"] = st.radius
+        p["radius"] = st.radius[keep]
     for a, c in enumerate("xyz"):
-        p[c] = st.x[:, a]
-        p["v" + c] = st.v[:, a]
-        p["w" + c] = st.w[:, a]
-        p["a" + c] = acc[:, a]
-        p["dw" + c] = dw[:, a]
+        p[c] = st.x[keep, a]
+        p["v" + c] = st.v[keep, a]
+        p["w" + c] = st.w[keep, a]
+        p["a" + c] = acc[keep, a]
+        p["dw" + c] = dw[keep, a]
     npair, nwall = int(sim.counts[K.C_PAIRS]), int(sim.counts[K.C_WALLS])
     ra, rb = pl.rec.a[:npair], pl.rec.b[:npair]
+    pick = slice(None)
+    if sim.cell.periodic:
+        # a contact between two owned particles across a face is computed twice (each with
+        # the other's image): kept once, as the first particle's
+        owned_id = np.isin(st.gid[ra], st.gid[:n])
+        pick = (ra < n) | ((rb < n) & ~owned_id)
+        ra, rb = ra[pick], rb[pick]
     contacts = {"i": st.gid[ra], "j": st.gid[rb]}
     wi = pl.rec_w.a[:nwall]
     walls = {"i": st.gid[wi],
              "wall": np.array(sim.walls.names, dtype=object)[pl.rec_w.b[:nwall]]}
     for a, c in enumerate("xyz"):
-        contacts["c" + c] = pl.rec.point[:npair, a]
-        contacts["f" + c] = pl.rec.force[:npair, a]
+        contacts["c" + c] = pl.rec.point[:npair, a][pick]
+        contacts["f" + c] = pl.rec.force[:npair, a][pick]
         walls["c" + c] = pl.rec_w.point[:nwall, a]
         walls["f" + c] = pl.rec_w.force[:nwall, a]
     return sg.Snapshot(p, contacts, walls, gravity=sim.gravity, time=sim.time,
-                       step=sim.step, walls=True, domain=(sim.walls.lo, sim.walls.hi))
+                       step=sim.step, walls=True, domain=sim.domain_box(),
+                       periodic=tuple(sim.cell.on))
 
 
 def grid_bounds(sim):
     """The [grid]'s bounds: the container, or the particles' current extent (collective)."""
     if sim.case.grid.bounds == "container":
-        return sim.walls.lo.copy(), sim.walls.hi.copy()
+        return sim.domain_box()
     st = sim.state
     n = st.nown
     return sim.dom.bounding_box(st.x[:n], st.radius[:n])
@@ -125,8 +139,8 @@ def stress_field(sim, formula=None) -> sg.StressField:
     lo, hi = grid_bounds(sim)
     grid = sg.Grid(lo, hi, g.shape)
     snap = local_snapshot(sim)
-    owned = np.zeros(len(sim.state.gid), np.bool_)
-    owned[:sim.state.nown] = True
+    owned = np.zeros(snap.n_particles, np.bool_)
+    owned[:sim.state.nown] = True           # the owned particles are the first rows
     ps = sg.partial_sums(snap, grid, formulas=[formula], owned=owned)
     sim.dom.allreduce_sum(ps.buffer)
     return sg.StressField(ps, formula)

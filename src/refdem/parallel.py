@@ -162,13 +162,14 @@ class Domain:
     """
 
     def __init__(self, comm, blocks, box_lo, box_hi, halo, adaptive=True, rebalance_every=0,
-                 gravity=None):
+                 gravity=None, periodic=(False, False, False)):
         self.comm = comm
         self.rank = comm.Get_rank()
         self.size = comm.Get_size()
         self.box_lo = np.asarray(box_lo, float)
         self.box_hi = np.asarray(box_hi, float)
         self.halo = float(halo)
+        self.periodic = np.asarray(periodic, np.bool_)
         self.adaptive = bool(adaptive)
         self.rebalance_every = int(rebalance_every)
         if blocks is None or self.size == 1:      # one rank is one block, whatever the case says
@@ -177,22 +178,48 @@ class Domain:
         if math.prod(self.shape) != self.size:
             raise DecompositionError(f"[parallel] blocks = {list(self.shape)} makes "
                                      f"{math.prod(self.shape)} blocks for {self.size} ranks")
+        for a in np.flatnonzero(self.periodic):
+            span = self.box_hi[a] - self.box_lo[a]
+            if span <= 2.0 * self.halo:
+                raise DecompositionError(
+                    f"[container] periodic: the cell is {span:.3g} m along {'xyz'[a]}, expected "
+                    f"more than two pair reaches (2 x {self.halo:.3g} m: the largest diameter "
+                    f"plus the skin), so that a particle meets one image of another at most")
         px, py, pz = self.shape
         self.index = (self.rank % px, (self.rank // px) % py, self.rank // (px * py))
         self.cuts = [np.zeros(0)] * 3
         self._even(self.box_lo, self.box_hi)
+        # the neighbours (other ranks) and, per neighbour and for this rank itself, the image
+        # codes its particles are sent as: across a periodic face a block's neighbour is the
+        # block at the other end, its particles seen shifted by one period
         self.neighbors = []
+        self.codes = {}
         for off in itertools.product((-1, 0, 1), repeat=3):
             if off == (0, 0, 0):
                 continue
             b = [self.index[a] + off[a] for a in range(3)]
-            if all(0 <= b[a] < self.shape[a] for a in range(3)):
-                self.neighbors.append(self.rank_of(*b))
+            code = [0.0, 0.0, 0.0]
+            for a in range(3):
+                if self.periodic[a] and not 0 <= b[a] < self.shape[a]:
+                    code[a] = -float(b[a] // self.shape[a])
+                    b[a] %= self.shape[a]
+            if not all(0 <= b[a] < self.shape[a] for a in range(3)):
+                continue
+            r = self.rank_of(*b)
+            if r != self.rank and r not in self.codes:
+                self.neighbors.append(r)
+            if r == self.rank and not any(code):
+                continue
+            if tuple(code) not in self.codes.setdefault(r, []):
+                self.codes[r].append(tuple(code))
         self.graph = None
         if self.size > 1:
             self.graph = comm.Create_dist_graph_adjacent(self.neighbors, self.neighbors,
                                                          reorder=False)
         self.send_idx = np.zeros(0, np.int64)
+        self.send_code = np.zeros((0, 3))
+        self.image_src = np.zeros(0, np.int64)
+        self.image_code = np.zeros((0, 3))
         self.send_counts = np.zeros(len(self.neighbors), np.int64)
         self.recv_counts = np.zeros(len(self.neighbors), np.int64)
         self._plans = {}
@@ -212,23 +239,30 @@ class Domain:
 
     def _set_cuts(self, cuts):
         for a, c in enumerate(cuts):
-            if len(c) > 1 and np.min(np.diff(c)) < self.halo:
+            edges = np.asarray(c, float)
+            if self.periodic[a] and len(c):     # a periodic axis has no outermost blocks
+                edges = np.concatenate([[self.box_lo[a]], edges, [self.box_hi[a]]])
+            if len(edges) > 1 and np.min(np.diff(edges)) < self.halo:
                 raise DecompositionError(
                     f"[parallel] blocks: {self.shape[a]} blocks along {'xyz'[a]} make interior "
-                    f"blocks {np.min(np.diff(c)):.3g} m wide, less than one pair reach "
+                    f"blocks {np.min(np.diff(edges)):.3g} m wide, less than one pair reach "
                     f"{self.halo:.3g} m (use fewer blocks along {'xyz'[a]})")
         self.cuts = [np.asarray(c, float) for c in cuts]
 
-    def block_bounds(self, rank):
-        """(lo, hi) of a rank's block; the outer faces are at infinity."""
+    def block_bounds(self, rank, cell_lo=None, cell_hi=None):
+        """(lo, hi) of a rank's block; the outer faces are at infinity, or at the cell's faces
+        ``cell_lo``, ``cell_hi`` on its periodic axes."""
         px, py, _ = self.shape
         b = (rank % px, (rank // px) % py, rank // (px * py))
         lo = np.empty(3)
         hi = np.empty(3)
         for a in range(3):
             c = self.cuts[a]
-            lo[a] = -np.inf if b[a] == 0 else c[b[a] - 1]
-            hi[a] = np.inf if b[a] == self.shape[a] - 1 else c[b[a]]
+            outer_lo, outer_hi = -np.inf, np.inf
+            if self.periodic[a] and cell_lo is not None:
+                outer_lo, outer_hi = cell_lo[a], cell_hi[a]
+            lo[a] = outer_lo if b[a] == 0 else c[b[a] - 1]
+            hi[a] = outer_hi if b[a] == self.shape[a] - 1 else c[b[a]]
         return lo, hi
 
     def owner(self, x):
@@ -340,18 +374,38 @@ class Domain:
         return out
 
     # ------------------------------------------------------------------ ghosts
-    def select_ghosts(self, x):
-        """For each neighbour, the owned particles within ``halo`` of its block; stored as the
-        send list of the per-step exchange. Returns the indices (neighbour order)."""
-        idx = []
-        counts = []
+    def select_ghosts(self, x, cell_lo=None, cell_hi=None):
+        """For each neighbour, the owned particles (as each of its image codes) within
+        ``halo`` of its block; stored as the send list of the per-step exchange (``send_idx``,
+        ``send_code``), and this rank's own images of a periodic run (``image_src``,
+        ``image_code``). The blocks end at the cell's faces ``cell_lo``, ``cell_hi`` on its
+        periodic axes. Returns the send indices (neighbour order)."""
+        idx, codes, counts = [], [], []
+        period = np.zeros(3)
+        if self.periodic.any():
+            period = np.where(self.periodic, np.asarray(cell_hi) - np.asarray(cell_lo), 0.0)
+
+        def near(rank, code):
+            lo, hi = self.block_bounds(rank, cell_lo, cell_hi)
+            y = x + np.asarray(code) * period
+            gap = np.maximum(np.maximum(lo - y, y - hi), 0.0)
+            return np.flatnonzero(np.einsum("ij,ij->i", gap, gap) < self.halo * self.halo)
+
         for nb in self.neighbors:
-            lo, hi = self.block_bounds(nb)
-            gap = np.maximum(np.maximum(lo - x, x - hi), 0.0)
-            near = np.flatnonzero(np.einsum("ij,ij->i", gap, gap) < self.halo * self.halo)
-            idx.append(near)
-            counts.append(len(near))
+            n = 0
+            for code in self.codes[nb]:
+                found = near(nb, code)
+                idx.append(found)
+                codes.append(np.tile(code, (len(found), 1)))
+                n += len(found)
+            counts.append(n)
         self.send_idx = np.concatenate(idx).astype(np.int64) if idx else np.zeros(0, np.int64)
+        self.send_code = np.concatenate(codes) if codes else np.zeros((0, 3))
+        own = [(near(self.rank, code), code) for code in self.codes.get(self.rank, [])]
+        self.image_src = np.concatenate([f for f, _ in own]).astype(np.int64) if own else \
+            np.zeros(0, np.int64)
+        self.image_code = np.concatenate([np.tile(c, (len(f), 1)) for f, c in own]) if own \
+            else np.zeros((0, 3))
         self.send_counts = np.array(counts, np.int64)
         self.recv_counts = np.zeros(len(self.neighbors), np.int64)
         self._plans = {}

@@ -75,7 +75,7 @@ class Runner:
                 check_outputs(out, sim.overwrite)
                 if case.output.every > 0 and case.output.frames:
                     writer = sg.FrameWriter(out / "frames.h5", overwrite=sim.overwrite)
-        log = {"energy": [], "grid": [], "walls": []}
+        log = {"energy": [], "grid": [], "walls": [], "cell": []}
         t0 = time.perf_counter()
         self._t0, self._step0 = t0, sim.step
         last_log = t0
@@ -161,14 +161,16 @@ class Runner:
             sim.write_blocks(sim.out_dir / "blocks" / f"blocks_{sim.step:09d}.vtu")
 
     def _log_energy(self, log):
-        """The rest measures and energies now, appended to the energy log, and the walls' rows
-        to the walls' log; (rms, worst)."""
+        """The rest measures and energies now, appended to the energy log, the walls' rows to
+        the walls' log and the periodic cell's to the cell's; (rms, worst)."""
         sim = self.sim
         rms, worst = sim.rest_measures()
         e = sim.energies()
         e.update(step=sim.step, time=sim.time, rms_speed=rms, max_unbalanced=worst)
         log["energy"].append(e)
         log["walls"].extend(sim.wall_rows())
+        if sim.cell.periodic:
+            log["cell"].extend(sim.cell_rows())
         return rms, worst
 
     def _final_outputs(self, log, at_rest, rms, worst, wall):
@@ -193,6 +195,8 @@ class Runner:
                 writers.write_csv(out / "energy.csv", log["energy"], sim.overwrite)
                 if log["walls"]:
                     writers.write_csv(out / "walls.csv", log["walls"], sim.overwrite)
+                if log["cell"]:
+                    writers.write_csv(out / "cell.csv", log["cell"], sim.overwrite)
                 writers.write_csv(out / "grid_stress.csv",
                                   [row for rows in log["grid"] for row in rows], sim.overwrite)
                 field.to_vtk(out / "grid_stress.vti", overwrite=sim.overwrite)

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .kernels import cell as KC
 from .kernels import ellipsoids as KE
 from .kernels import spheres as K
+from .kernels import stepping as KS
 
 __all__ = ["SphereModel", "EllipsoidModel", "model_for"]
 
@@ -40,14 +42,18 @@ class SphereModel:
 
     def advance_block(self, sim, left):
         st, pl, wl = sim.state, sim.pairs, sim.walls
-        return K.advance_block(
+        c, d = sim.cell, sim.dom
+        return KS.advance_block(
             left, st.x, st.v, st.w, st.radius, st.mass, st.inertia, sim.gravity, st.nown,
             pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.arrays, st.F, st.T,
             pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w, sim.counts, True, sim.step,
-            wl.moving)
+            wl.moving, c.arrays, c.periodic, c.moving, c.servo, d.image_src, d.image_code)
 
     def forward_orientations(self, sim, exchange, idx):
         """Ghost orientations after a ghost update: spheres have none."""
+
+    def image_orientations(self, st, src, first):
+        """This rank's own images' orientations: spheres have none."""
 
     def angular_acceleration(self, st):
         """dw/dt of the owned particles: T / I."""
@@ -86,18 +92,25 @@ class EllipsoidModel(SphereModel):
 
     def advance_block(self, sim, left):
         st, pl, wl = sim.state, sim.pairs, sim.walls
-        return KE.advance_block(
+        c, d = sim.cell, sim.dom
+        return KS.advance_block_ellipsoids(
             left, st.x, st.v, st.w, st.L, st.q, st.ib, st.M, st.semi, st.radius, st.mass,
             st.inertia, sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
             st.whist, wl.arrays, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w,
-            sim.counts, sim.stats, True, sim.step, wl.moving)
+            sim.counts, sim.stats, True, sim.step, wl.moving, c.arrays, c.periodic, c.moving,
+            c.servo, d.image_src, d.image_code)
 
     def forward_orientations(self, sim, exchange, idx):
         """The ghosts' orientations from their owners, and their derived rotation columns."""
         st = sim.state
         n = st.nown
-        st.q[n:] = exchange(np.ascontiguousarray(st.q[idx]))
-        KE.derive(n, len(st.gid), st.q, st.L, st.ib, st.semi, st.w, st.M, False)
+        got = exchange(np.ascontiguousarray(st.q[idx]))
+        st.q[n:n + len(got)] = got
+        KE.derive(n, n + len(got), st.q, st.L, st.ib, st.semi, st.w, st.M, False)
+
+    def image_orientations(self, st, src, first):
+        """This rank's own images' orientations and shape matrices, from their particles."""
+        KC.copy_rows(src, first, st.q, st.M)
 
     def angular_acceleration(self, st):
         """dw/dt of the owned particles in the global frame: R I⁻¹ Rᵀ (T - w x L)."""

@@ -43,12 +43,26 @@ from . import parallel as par
 from . import placement
 from . import writers
 from .errors import RunError, on_all_ranks
+from .kernels import cell as KC
 from .kernels import spheres as K
 from .materials import Material, pack_params, rayleigh_time
 from .neighbours import PairList, TooManyCells
 from .runner import Runner, RunResult
 from .shapes import model_for
-from .state import OWNED, ParticleState, Walls
+from .state import OWNED, ParticleState, PeriodicCell, Walls
+
+
+def _motion_of(cls, name, prescribed, value, stress, gain, limit, unit):
+    """A WallMotion or CellMotion from a call's arguments: ``value`` (the prescribed speed or
+    rate, in ``unit``), ``stress``, or neither (fixed)."""
+    call = "set_wall_motion" if cls is cfg.WallMotion else "set_cell_motion"
+    if value is not None and stress is not None:
+        raise ValueError(f"{call}: {prescribed} or stress, not both")
+    if value is None and stress is None:
+        return cls(name, "fixed", ())
+    mode, given = (prescribed, value) if value is not None else ("stress", stress)
+    table = cfg.table_of("<call>", f"{call} {mode}", given, unit if mode == prescribed else "Pa")
+    return cls(name, mode, table, float(gain), float(limit))
 
 
 def _pick(value, default):
@@ -100,6 +114,11 @@ class Simulation:
             self.walls = Walls(c.lo, c.hi, cfg.WALL_NAMES,
                                c.walls + (("x-",) if c.cylinder else ()), case.walls,
                                cylinder=c.cylinder)
+            self.cell = PeriodicCell(c.lo, c.hi, c.periodic, case.cell)
+            if state.get("cell") is not None:       # a checkpoint's cell, deformed as it was
+                self.cell.restore(state["cell"], self.walls.p)
+            if self.cell.periodic:
+                x = self.cell.wrap_into(x)
             self.prm = pack_params(case, radius)
             self.rayleigh = rayleigh_time(radius.min(), self.material)
             # a particle further than this outside the container has left the domain
@@ -107,9 +126,9 @@ class Simulation:
             self.halo = 2.0 * self.r_max + self.prm[K.P_SKIN]
         pc = case.parallel
         try:        # the same layout on every rank: refused on every rank alike
-            self.dom = par.Domain(self.comm, pc.blocks, self.walls.lo, self.walls.hi, self.halo,
+            self.dom = par.Domain(self.comm, pc.blocks, *self.domain_box(), self.halo,
                                   adaptive=pc.adaptive, rebalance_every=pc.rebalance_every,
-                                  gravity=self.gravity)
+                                  gravity=self.gravity, periodic=c.periodic)
         except par.DecompositionError as exc:
             raise on_all_ranks(cfg.ConfigError(f"{case.source}: {exc}")) from None
         self.rank, self.size = self.dom.rank, self.dom.size
@@ -153,6 +172,10 @@ class Simulation:
             st.whist[:] = np.asarray(state["whist"])[mine]
         if state.get("slots") is not None:
             st.load_slots(state["slots"])
+        for motion in case.cell:        # a prescribed rate starts with its mean velocity field
+            self.cell.set_motion(motion, 0.0, None if state.get("F") is not None else st)
+        if state.get("cell") is not None:   # the rates and integrals a checkpoint had
+            self.cell.arrays.rate[:], self.cell.arrays.integral[:] = state["cell"][2:4]
         self.energy = np.zeros(3)
         self.counts = np.zeros(K.NCOUNTS, np.int64)
         self.step = 0
@@ -204,28 +227,43 @@ class Simulation:
     # ------------------------------------------------------------------ rebuilds
     def _rebuild(self, migrate=True, rebalance=False):
         """A new pair list: history to slots, then (with several ranks) cuts moved, particles
-        migrated and ghosts exchanged, then the list built and the springs read back."""
-        st, d = self.state, self.dom
+        migrated and ghosts exchanged, and (periodic) this rank's own images added, then the
+        list built and the springs read back."""
+        st, d, cell = self.state, self.dom, self.cell
         self.pairs.springs_to_slots(st)
         self._check_domain()
-        if d.size > 1:
-            if migrate:
-                d.update(st.x[:st.nown], st.radius[:st.nown], rebalance)
-                rows, slots, sc = d.migrate(st.owned_rows(), st.slot_rows(),
-                                            st.hist_n[:st.nown].copy(), OWNED["x"])
-                self.migrated += d.migrated
-                st.set_owned_rows(rows)
-                st.set_slots(slots, sc)
-            else:
-                st.trim_to_owned()
-            idx = d.select_ghosts(st.x[:st.nown])
-            st.append_ghosts(d.exchange(st.ghost_rows(idx)))
+        if d.size > 1 and migrate:
+            d.update(st.x[:st.nown], st.radius[:st.nown], rebalance)
+            rows, slots, sc = d.migrate(st.owned_rows(), st.slot_rows(),
+                                        st.hist_n[:st.nown].copy(), OWNED["x"])
+            self.migrated += d.migrated
+            st.set_owned_rows(rows)
+            st.set_slots(slots, sc)
+        elif d.size > 1 or cell.periodic:
+            st.trim_to_owned()
+        if d.size > 1 or cell.periodic:
+            lo, hi = cell.box()
+            if cell.periodic:
+                short = np.flatnonzero(cell.on & (hi - lo <= 2.0 * self.halo))
+                if len(short):
+                    a = int(short[0])
+                    raise on_all_ranks(RunError(
+                        f"step {self.step}: the periodic cell has shrunk to {hi[a] - lo[a]:.4g} m "
+                        f"along {'xyz'[a]}, two pair reaches ({2 * self.halo:.4g} m) or less"))
+            idx = d.select_ghosts(st.x[:st.nown], lo, hi)
+            code = d.send_code if cell.periodic else None
+            ghosts = d.exchange(st.ghost_rows(idx, code, cell))
+            if cell.periodic:
+                ghosts = np.concatenate([ghosts, st.ghost_rows(d.image_src, d.image_code,
+                                                               cell)])
+            st.append_ghosts(ghosts)
         try:
             built = self.pairs.build(st, self.walls)
         except TooManyCells as exc:
             raise cfg.ConfigError(f"{self.case.source}: {exc}") from None
         if not built:                   # cannot happen: the grid spans every particle
             raise RunError(f"step {self.step}: a particle is outside the cell grid")
+        cell.arrays.travel[:] = 0.0
         self.rebuilds += 1
 
     def rebuild(self):
@@ -234,54 +272,66 @@ class Simulation:
         self._rebuild()
 
     def _forward(self):
-        """This step's positions and velocities of the ghosts, from their owners."""
-        d, st = self.dom, self.state
-        if d.graph is None:
-            return
-        idx = d.send_idx
-        if self._send_buf.shape[0] != len(idx):
-            self._send_buf = np.empty((len(idx), 9))
-        K.pack_state(idx, st.x, st.v, st.w, self._send_buf)
-        K.unpack_state(d.exchange(self._send_buf), st.x, st.v, st.w, st.nown)
-        self.model.forward_orientations(self, d.exchange, idx)
+        """This step's positions and velocities of the ghosts, from their owners (and, in a
+        periodic run, of this rank's own images)."""
+        d, st, cell = self.dom, self.state, self.cell
+        if d.graph is not None:
+            idx = d.send_idx
+            if self._send_buf.shape[0] != len(idx):
+                self._send_buf = np.empty((len(idx), 9))
+            if cell.periodic:
+                KC.pack_images(idx, d.send_code, st.x, st.v, st.w, cell.arrays, self._send_buf)
+            else:
+                K.pack_state(idx, st.x, st.v, st.w, self._send_buf)
+            K.unpack_state(d.exchange(self._send_buf), st.x, st.v, st.w, st.nown)
+            self.model.forward_orientations(self, d.exchange, idx)
+        if cell.periodic and len(d.image_src):
+            first = st.nown + int(d.recv_counts.sum())
+            KC.local_images(d.image_src, d.image_code, st.x, st.v, st.w, first, cell.arrays)
+            self.model.image_orientations(st, d.image_src, first)
 
     def _check_domain(self):
         """Stop (on every rank) when an owned particle is far outside the container."""
         st = self.state
         x = st.x[:st.nown]
-        out = np.flatnonzero(((x < self.walls.lo - self.margin) |
-                              (x > self.walls.hi + self.margin)).any(axis=1))
+        out = np.flatnonzero((((x < self.walls.lo - self.margin) |
+                               (x > self.walls.hi + self.margin)) & ~self.cell.on).any(axis=1))
         self._collective_status(K.LEFT_DOMAIN if len(out) else K.OK,
                                 int(out[0]) if len(out) else -1)
 
     # ------------------------------------------------------------------ stepping
     def _force(self, record):
-        self.model.force_step(self, record)
+        self.model.force_step(self, record or self.cell.servo)
         self.cross_pair_steps += int(self.counts[K.C_CROSS])
         self._collective_status(int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
 
     def _move_walls_next(self):
-        """The moving walls' speeds for the next step, from this step's wall sums (every rank's,
-        added) and the time (the compiled one-rank loop does the same between its steps)."""
+        """The moving walls' speeds and the deforming cell's rates for the next step, from this
+        step's wall and cell sums (every rank's, added) and the time (the compiled one-rank loop
+        does the same between its steps)."""
         if self.walls.moving:
             if self.size > 1:
                 self.dom.allreduce_sum(self.walls.arrays.sums)
             K.wall_speeds(self.walls.arrays, self.step * self.prm[K.P_DT], self.prm[K.P_DT])
+        cell = self.cell
+        if cell.moving:
+            st, pl = self.state, self.pairs
+            if cell.servo:
+                KC.cell_sums(pl.rec, int(self.counts[K.C_PAIRS]), pl.rec_w,
+                             int(self.counts[K.C_WALLS]), st.x, st.radius, st.mass, st.nown,
+                             self.prm, cell.arrays)
+                if self.size > 1:
+                    self.dom.allreduce_sum(cell.arrays.sums)
+            KC.cell_rates(cell.arrays, self.walls.p, self.step * self.prm[K.P_DT], st.x, st.v,
+                          st.nown)
 
     def set_wall_motion(self, name, velocity=None, stress=None, gain=0.25, max_speed=0.01):
         """From the next step on, move wall ``name`` at ``velocity`` (m/s into the sample, or a
         table ``[[t, v], ...]``), or servo it to ``stress`` (Pa, compression positive, or a
         table), or hold it still (neither): a new stage of a laboratory test. Times in tables
         are the run's (``sim.time``). Collective (every rank the same call)."""
-        if (velocity is None) + (stress is None) == 0:
-            raise ValueError("set_wall_motion: velocity or stress, not both")
-        if velocity is None and stress is None:
-            motion = cfg.WallMotion(name, "fixed", ())
-        else:
-            mode, value = ("velocity", velocity) if velocity is not None else ("stress", stress)
-            table = cfg.table_of("<call>", f"set_wall_motion {mode}", value,
-                                 "m/s" if mode == "velocity" else "Pa")
-            motion = cfg.WallMotion(name, mode, table, float(gain), float(max_speed))
+        motion = _motion_of(cfg.WallMotion, name, "velocity", velocity, stress, gain, max_speed,
+                            "m/s")
         self.walls.set_motion(motion, self.time)
 
     def wall_rows(self) -> list:
@@ -311,6 +361,46 @@ class Simulation:
                          "fx": float(sums[k, 0]), "fy": float(sums[k, 1]),
                          "fz": float(sums[k, 2]), "area": area, "stress": fn / area,
                          "target": target, "contacts": int(round(sums[k, K.W_COUNT]))})
+        return rows
+
+    def domain_box(self):
+        """The domain (lo, hi) now (m): the container, with the periodic cell's faces on its
+        periodic axes."""
+        lo, hi = self.cell.box()
+        on = self.cell.on
+        return np.where(on, lo, self.walls.lo), np.where(on, hi, self.walls.hi)
+
+    def set_cell_motion(self, axis, rate=None, stress=None, gain=0.25, max_rate=1.0):
+        """From the next step on, deform the periodic cell along ``axis`` at the true strain
+        ``rate`` (1/s, positive: extension; or a table ``[[t, rate], ...]``), or servo it to
+        the normal ``stress`` (Pa, compression positive, or a table), or hold it (neither).
+        A new rate starts at once, the particles taking the mean velocity field's change.
+        Collective."""
+        motion = _motion_of(cfg.CellMotion, axis, "rate", rate, stress, gain, max_rate, "1/s")
+        self.cell.set_motion(motion, self.time, self.state)
+
+    def cell_rows(self) -> list:
+        """One row per periodic axis: the cell's length (m), strain rate (1/s), the normal
+        stress of the last step's contacts over the box (Pa, compression positive: minus the
+        Bagi stress of the whole cell) and the servo's target (Pa), at the last step
+        (collective)."""
+        cell, st, pl = self.cell, self.state, self.pairs
+        ca = cell.arrays
+        kept = ca.sums.copy()
+        KC.cell_sums(pl.rec, int(self.counts[K.C_PAIRS]), pl.rec_w, int(self.counts[K.C_WALLS]),
+                     st.x, st.radius, st.mass, st.nown, self.prm, ca)
+        sums = ca.sums.copy()
+        ca.sums[:] = kept
+        self.dom.allreduce_sum(sums)
+        vol = float(KC.box_volume(self.walls.p))
+        t = self.step * self.prm[K.P_DT]
+        rows = []
+        for a in np.flatnonzero(cell.on):
+            target = float(K.table_value(t, ca.tt[a], ca.tv[a], ca.tn[a])) \
+                if ca.mode[a] == K.SERVO else float("nan")
+            rows.append({"step": self.step, "time": self.time, "axis": "xyz"[a],
+                         "length": float(ca.length[a]), "rate": float(ca.rate[a]),
+                         "stress": -float(sums[a, KC.CELL_VIRIAL]) / vol, "target": target})
         return rows
 
     def _collective_status(self, code, i):
@@ -366,10 +456,19 @@ class Simulation:
                                             int(self.counts[K.C_PARTICLE]))
             else:
                 t0 = time.perf_counter()
-                far = model.kick_drift(self, 0.5 * dt, dt, half2)
+                h2, far = half2, False
+                if self.cell.moving:        # the same on every rank
+                    travel = KC.deform(self.cell.arrays, self.walls.p, dt)
+                    h = 0.5 * (self.prm[K.P_SKIN] - travel)
+                    h2, far = (h * h, False) if h > 0.0 else (-1.0, True)
+                if model.kick_drift(self, 0.5 * dt, dt, h2):
+                    far = True
                 if self.walls.moving and K.move_walls(self.walls.arrays, dt) > 0.5 * \
                         self.prm[K.P_SKIN]:
                     far = True                  # the same on every rank
+                if self.cell.periodic and KC.wrap(self.state.x, self.state.v, self.state.nown,
+                                                  self.cell.arrays):
+                    far = True
                 self.step += 1
                 left -= 1
                 t1 = time.perf_counter()
@@ -388,7 +487,7 @@ class Simulation:
                     self._forward()
                     t2 = time.perf_counter()
                     self.timing["comm"] += t2 - t1
-                model.force_step(self, left == 0)
+                model.force_step(self, left == 0 or self.cell.servo)
                 self._move_walls_next()
                 self.cross_pair_steps += int(self.counts[K.C_CROSS])
                 pending = (int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))

@@ -13,10 +13,11 @@ import numpy as np
 
 from stressgrid import quaternion_to_matrix
 
+from .kernels import cell as KC
 from .kernels import ellipsoids as KE
 from .kernels import spheres as K
 
-__all__ = ["Layout", "OWNED", "GHOST", "CHECKPOINT", "ParticleState"]
+__all__ = ["Layout", "OWNED", "GHOST", "CHECKPOINT", "ParticleState", "Walls", "PeriodicCell"]
 
 
 class Layout:
@@ -44,7 +45,8 @@ class Layout:
         for name in self.names(ellipsoid):
             a = np.asarray(arrays[name])
             n = len(a)
-            cols.append(a.astype(float)[:, None] if a.ndim == 1 else a.reshape(n, -1))
+            cols.append(a.astype(float)[:, None] if a.ndim == 1 else
+                        a.reshape(n, int(np.prod(a.shape[1:]))))
         return np.concatenate(cols, axis=1)
 
 
@@ -186,9 +188,14 @@ class ParticleState:
         arrays = {name: getattr(self, name)[:n] for name in layout.names(self.ellipsoid)}
         return layout.pack(self.ellipsoid, **arrays)
 
-    def ghost_rows(self, idx):
-        """Rows of the particles ``idx`` as ghosts for another rank (:data:`GHOST`)."""
+    def ghost_rows(self, idx, code=None, cell=None):
+        """Rows of the particles ``idx`` as ghosts for another rank (:data:`GHOST`); with
+        ``code`` (one image code per row) and the ``cell`` (a :class:`PeriodicCell`), as those
+        images."""
         arrays = {name: getattr(self, name)[idx] for name in GHOST.names(self.ellipsoid)}
+        if code is not None and len(idx):
+            arrays["x"] = cell.shifted(arrays["x"], code)
+            arrays["v"] = cell.shifted(arrays["v"], code, velocity=True)
         return GHOST.pack(self.ellipsoid, **arrays)
 
     def trim_to_owned(self):
@@ -288,20 +295,8 @@ class Walls:
             raise ValueError(f"walls: {motion.name!r} is not a wall of this container "
                              f"(walls {[n for n, on in zip(self.names, self.on) if on]})")
         k = self.names.index(motion.name)
-        if motion.mode == "fixed":
-            wa.mode[k] = K.FIXED
-            wa.speed[k] = 0.0
-        else:
-            table = np.asarray(motion.table, float).reshape(-1, 2)
-            if len(table) > wa.tt.shape[1]:
-                raise ValueError(f"walls: {motion.name!r}: a table of at most "
-                                 f"{wa.tt.shape[1]} points, got {len(table)}")
-            wa.mode[k] = K.MOVING if motion.mode == "velocity" else K.SERVO
-            wa.tn[k] = len(table)
-            wa.tt[k, :len(table)], wa.tv[k, :len(table)] = table.T
-            wa.gain[k], wa.vmax[k] = motion.gain, motion.max_speed
-            if motion.mode == "velocity":
-                wa.speed[k] = K.table_value(t, wa.tt[k], wa.tv[k], wa.tn[k])
+        wa.speed[k] = _load_motion(wa, k, motion, "velocity", motion.max_speed, t,
+                                   f"walls: {motion.name!r}")
         self.moving = bool((wa.mode != K.FIXED).any())
 
     def box(self):
@@ -340,6 +335,27 @@ class Walls:
         return None
 
 
+def _load_motion(arrays, k, motion, prescribed, limit, t, what):
+    """Entry ``k`` of a wall's or the cell's motion arrays (``mode``, the table ``tt tv tn``,
+    ``gain``, ``vmax``) from a motion of mode "fixed", ``prescribed`` (its table gives the
+    speed or rate) or "stress" (a servo, within ``limit``). Returns the speed or rate at time
+    ``t`` of a prescribed motion, 0 when fixed, and the current one of a servo."""
+    if motion.mode == "fixed":
+        arrays.mode[k] = K.FIXED
+        return 0.0
+    table = np.asarray(motion.table, float).reshape(-1, 2)
+    if len(table) > arrays.tt.shape[1]:
+        raise ValueError(f"{what}: a table of at most {arrays.tt.shape[1]} points, got "
+                         f"{len(table)}")
+    arrays.mode[k] = K.MOVING if motion.mode == prescribed else K.SERVO
+    arrays.tn[k] = len(table)
+    arrays.tt[k, :len(table)], arrays.tv[k, :len(table)] = table.T
+    arrays.gain[k], arrays.vmax[k] = motion.gain, limit
+    if motion.mode == prescribed:
+        return K.table_value(t, arrays.tt[k], arrays.tv[k], arrays.tn[k])
+    return arrays.speed[k] if hasattr(arrays, "speed") else arrays.rate[k]
+
+
 def _radial(x, centre):
     """Unit horizontal vectors from a vertical axis through ``centre`` to the points x."""
     d = np.zeros_like(x)
@@ -348,3 +364,63 @@ def _radial(x, centre):
     d[norm > 0] /= norm[norm > 0, None]
     d[norm == 0, 0] = 1.0
     return d
+
+
+class PeriodicCell:
+    """The periodic cell of a run (:mod:`refdem.kernels.cell`): ``arrays``, the kernels'
+    :data:`~refdem.kernels.cell.Cell`; ``periodic`` (any axis periodic), ``moving`` (any axis
+    deforming) and ``servo`` (any axis stress-controlled). A run without periodic axes has one
+    too, with every axis off."""
+
+    def __init__(self, lo, hi, on, motions=()):
+        width = max([len(m.table) for m in motions] + [8])
+        self.arrays = KC.new_cell(lo, hi, on, width)
+        self.on = np.asarray(on, np.bool_)
+        self.periodic = bool(self.on.any())
+        self.moving = self.servo = False
+
+    def set_motion(self, motion, t=0.0, state=None):
+        """Deform an axis as a :class:`refdem.config.CellMotion` says (or hold it, with
+        ``mode="fixed"``) from the next step on, at time ``t``; a prescribed rate starts now,
+        and the owned particles of ``state`` take the mean field's change of velocity."""
+        c = self.arrays
+        a = "xyz".index(motion.axis)
+        if not self.on[a]:
+            raise ValueError(f"cell: the cell is not periodic along {motion.axis}")
+        old = c.rate[a]
+        c.rate[a] = _load_motion(c, a, motion, "rate", motion.max_rate, t,
+                                 f"cell: {motion.axis}")
+        if state is not None and c.rate[a] != old:
+            n = state.nown
+            state.v[:n, a] += (c.rate[a] - old) * (state.x[:n, a] - (c.lo[a] + 0.5 * c.length[a]))
+        self.moving = bool((c.mode != K.FIXED).any())
+        self.servo = bool((c.mode == K.SERVO).any())
+
+    def restore(self, rows, wall_p):
+        """The lo and lengths of a checkpoint's cell (rows lo, length, rate, integral), and the
+        box planes of its periodic axes (``wall_p``); its rates come after the motions."""
+        c = self.arrays
+        c.lo[:], c.length[:] = rows[0], rows[1]
+        for a in np.flatnonzero(self.on):
+            wall_p[2 * a, a], wall_p[2 * a + 1, a] = c.lo[a], c.lo[a] + c.length[a]
+
+    def box(self):
+        """The cell (lo, hi) now (m); its non-periodic axes as the case gave them."""
+        c = self.arrays
+        return c.lo.copy(), c.lo + c.length
+
+    def shifted(self, values, code, velocity=False):
+        """Positions (or, with ``velocity``, velocities) of particles as their images
+        ``code``: as :func:`refdem.kernels.cell.shift` computes them."""
+        c = self.arrays
+        step = c.rate * c.length if velocity else c.length
+        return np.where(code != 0.0, values + code * step, values)
+
+    def wrap_into(self, x):
+        """Positions mapped into the cell on its periodic axes (a bed read from a file)."""
+        c = self.arrays
+        x = np.array(x, float)
+        for a in np.flatnonzero(self.on):
+            out = (x[:, a] < c.lo[a]) | (x[:, a] >= c.lo[a] + c.length[a])
+            x[out, a] = c.lo[a] + np.mod(x[out, a] - c.lo[a], c.length[a])
+        return x

@@ -29,11 +29,11 @@ import math
 from .._numba import njit
 from ..physics.ellipsoid import pair_geometry, rotation, shape_matrix, wall_geometry
 from ..physics.hertz_mindlin import contact
-from .spheres import (C_CROSS, C_PAIRS, C_STATUS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, OK, P_DT,
-                      P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_LOCAL, P_MU, P_MU_W,
-                      P_RSTAR, P_RT, P_RT_W, P_SKIN, P_XI, P_XIR, P_XIT, REBUILD, add_pair_force,
-                      CYLINDER, check_finite, cylinder_plane, damped_pair, move_walls,
-                      record_contact, wall_speeds, wall_sum, weights)
+from .spheres import (C_CROSS, C_PAIRS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, P_DT,
+                      P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU, P_MU_W,
+                      P_RSTAR, P_RT, P_RT_W, P_XI, P_XIR, P_XIT, add_pair_force,
+                      CYLINDER, check_finite, cylinder_plane, damped_pair,
+                      record_contact, wall_sum, weights)
 
 
 @njit
@@ -362,30 +362,3 @@ def force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row
     wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, prm, energy, record,
                 rec_w, counts)
     check_finite(F, T, nown, counts)
-
-
-@njit
-def advance_block(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gravity, nown, proc,
-                  row_start, nb_j, nb_s, near, whist, wa, F, T, x_ref, prm, energy, rec, rec_w,
-                  counts, stats, record_last, step0, moving):
-    """Velocity-Verlet steps of one rank, between rebuilds (see ``spheres.advance_block``)."""
-    dt = prm[P_DT]
-    half2 = 0.25 * prm[P_SKIN] * prm[P_SKIN]
-    alpha = prm[P_LOCAL]
-    for s in range(nsteps):
-        far = kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2,
-                         alpha, energy)
-        if moving and move_walls(wa, dt) > 0.5 * prm[P_SKIN]:
-            far = True
-        if far:
-            counts[C_STATUS] = REBUILD
-            return s
-        want = record_last and s == nsteps - 1
-        force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                   nb_s, near, whist, wa, F, T, prm, energy, want, rec, rec_w, counts, stats)
-        if counts[C_STATUS] != OK:
-            return s
-        if moving:
-            wall_speeds(wa, (step0 + s + 1) * dt, dt)
-        kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, alpha, energy)
-    return nsteps

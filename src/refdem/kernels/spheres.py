@@ -825,35 +825,6 @@ def rest_sums(v, F, mass, nown, gravity):
 
 
 @njit
-def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                  nb_s, near, whist, wa, F, T, x_ref, prm, energy, rec, rec_w, counts, record_last,
-                  step0, moving):
-    """Velocity-Verlet steps of a rank without neighbours (one rank), between rebuilds.
-    Returns the steps completed. Stops early with REBUILD (or a failure) in ``counts[2]``: that
-    step has drifted positions and no forces yet."""
-    dt = prm[P_DT]
-    half2 = 0.25 * prm[P_SKIN] * prm[P_SKIN]
-    alpha = prm[P_LOCAL]
-    for s in range(nsteps):
-        far = kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, alpha,
-                         energy)
-        if moving and move_walls(wa, dt) > 0.5 * prm[P_SKIN]:
-            far = True
-        if far:
-            counts[C_STATUS] = REBUILD
-            return s
-        want = record_last and s == nsteps - 1
-        force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
-                   wa, F, T, prm, energy, want, rec, rec_w, counts)
-        if counts[C_STATUS] != OK:
-            return s
-        if moving:
-            wall_speeds(wa, (step0 + s + 1) * dt, dt)
-        kick(v, w, F, T, mass, inertia, nown, 0.5 * dt, alpha, energy)
-    return nsteps
-
-
-@njit
 def pack_state(idx, x, v, w, out):
     """Rows (x, v, w) of the particles ``idx`` into ``out`` (the per-step ghost message)."""
     for r in range(idx.shape[0]):

@@ -1,0 +1,112 @@
+"""The compiled step loops of a rank without neighbours (one rank), for spheres and ellipsoids:
+velocity-Verlet steps between list rebuilds, with the moving walls and, in a periodic run, the
+cell (its deformation, the particles wrapped into it, its images, its servo) in the order the
+several-rank path of ``refdem.simulation`` runs them step by step."""
+
+from .._numba import njit
+from . import cell as KC
+from . import ellipsoids as KE
+from . import spheres as K
+from .spheres import C_PAIRS, C_STATUS, C_WALLS, OK, P_DT, P_LOCAL, P_SKIN, REBUILD
+
+
+@njit
+def _before_drift(cell, wa, dt, skin, cell_moving):
+    """A deforming cell's step (before the drift): the square of the displacement that calls
+    for a rebuild now (half the skin less the cell's change since the last build), or -1 when
+    the cell itself calls for one."""
+    if not cell_moving:
+        return 0.25 * skin * skin
+    travel = KC.deform(cell, wa.p, dt)
+    h = 0.5 * (skin - travel)
+    return h * h if h > 0.0 else -1.0
+
+
+@njit
+def _after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
+    """The walls' step and the particles wrapped into the cell: True when either calls for a
+    rebuild."""
+    far = False
+    if moving and K.move_walls(wa, dt) > 0.5 * skin:
+        far = True
+    if periodic and KC.wrap(x, v, nown, cell):
+        far = True
+    return far
+
+
+@njit
+def _after_forces(rec, rec_w, counts, x, v, radius, mass, nown, prm, wa, cell, t, moving,
+                  cell_moving, servo):
+    """The walls' speeds and the cell's rates for the next step (at time ``t``), from this
+    step's contacts."""
+    if moving:
+        K.wall_speeds(wa, t, prm[P_DT])
+    if cell_moving:
+        if servo:
+            KC.cell_sums(rec, counts[C_PAIRS], rec_w, counts[C_WALLS], x, radius, mass, nown, prm,
+                         cell)
+        KC.cell_rates(cell, wa.p, t, x, v, nown)
+
+
+@njit
+def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
+                  nb_s, near, whist, wa, F, T, x_ref, prm, energy, rec, rec_w, counts, record_last,
+                  step0, moving, cell, periodic, cell_moving, servo, img_src, img_code):
+    """Sphere steps. Returns the steps completed. Stops early with REBUILD (or a failure) in
+    ``counts[2]``: that step has drifted positions and no forces yet."""
+    dt = prm[P_DT]
+    skin = prm[P_SKIN]
+    alpha = prm[P_LOCAL]
+    for s in range(nsteps):
+        half2 = _before_drift(cell, wa, dt, skin, cell_moving)
+        far = half2 < 0.0
+        if K.kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, alpha,
+                        energy):
+            far = True
+        if _after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic) or far:
+            counts[C_STATUS] = REBUILD
+            return s
+        if periodic:
+            KC.local_images(img_src, img_code, x, v, w, nown, cell)
+        want = (record_last and s == nsteps - 1) or servo
+        K.force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near,
+                     whist, wa, F, T, prm, energy, want, rec, rec_w, counts)
+        if counts[C_STATUS] != OK:
+            return s
+        _after_forces(rec, rec_w, counts, x, v, radius, mass, nown, prm, wa, cell,
+                      (step0 + s + 1) * dt, moving, cell_moving, servo)
+        K.kick(v, w, F, T, mass, inertia, nown, 0.5 * dt, alpha, energy)
+    return nsteps
+
+
+@njit
+def advance_block_ellipsoids(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gravity,
+                             nown, proc, row_start, nb_j, nb_s, near, whist, wa, F, T, x_ref, prm,
+                             energy, rec, rec_w, counts, stats, record_last, step0, moving, cell,
+                             periodic, cell_moving, servo, img_src, img_code):
+    """Ellipsoid steps (as :func:`advance_block`)."""
+    dt = prm[P_DT]
+    skin = prm[P_SKIN]
+    alpha = prm[P_LOCAL]
+    for s in range(nsteps):
+        half2 = _before_drift(cell, wa, dt, skin, cell_moving)
+        far = half2 < 0.0
+        if KE.kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref,
+                         half2, alpha, energy):
+            far = True
+        if _after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic) or far:
+            counts[C_STATUS] = REBUILD
+            return s
+        if periodic:
+            KC.local_images(img_src, img_code, x, v, w, nown, cell)
+            KC.copy_rows(img_src, nown, q, M)
+        want = (record_last and s == nsteps - 1) or servo
+        KE.force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start,
+                      nb_j, nb_s, near, whist, wa, F, T, prm, energy, want, rec, rec_w, counts,
+                      stats)
+        if counts[C_STATUS] != OK:
+            return s
+        _after_forces(rec, rec_w, counts, x, v, radius, mass, nown, prm, wa, cell,
+                      (step0 + s + 1) * dt, moving, cell_moving, servo)
+        KE.kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, alpha, energy)
+    return nsteps
