@@ -1,6 +1,7 @@
 """Laboratory tests with refdem on the paper's 1,536-sphere bed: an oedometer (K0) and an isotropic
 compression followed by a drained triaxial test, with the seven formulas' stress set beside the
-stress the walls apply all through.
+stress the walls apply all through; and the same triaxial test without walls, in a periodic cell
+(``periodic``: 1,000 spheres, no bed needed).
 
 First deposit the bed (about 3 minutes on one core), then run the tests (about 2 minutes):
 
@@ -166,6 +167,90 @@ def triaxial(bed=BED, every=2000, axial=0.15, rate=0.05, material=MATERIAL, hold
     return table
 
 
+def _cell_row(sim, stage, lengths0):
+    """The periodic cell's stresses and strains now, and Weber's and Bagi's stress of the
+    whole cell (with no boundary, the boundary formulas have nothing to sum)."""
+    cell = {r["axis"]: r for r in sim.cell_rows()}
+    L = np.array([cell[a]["length"] for a in "xyz"])
+    s1 = cell["z"]["stress"]
+    s3 = 0.5 * (cell["x"]["stress"] + cell["y"]["stress"])
+    row = {"stage": stage, "step": sim.step, "time": sim.time,
+           "axial_strain": 1.0 - L[2] / lengths0[2],
+           "volumetric_strain": 1.0 - float(np.prod(L / lengths0)), "sigma_1": s1,
+           "sigma_3": s3, "q": s1 - s3,
+           "phi_mobilised": math.degrees(math.asin(max(min((s1 - s3) / (s1 + s3), 1.0), -1.0)))
+           if s1 + s3 > 0 else float("nan")}
+    rms, worst = sim.rest_measures()
+    row.update(rms_speed=rms, max_unbalanced=worst)
+    snap = sim.snapshot()
+    lo, hi = snap.meta["domain"]
+    for name in ("weber", "bagi"):
+        s = sg.stress(snap, name, sg.Box(lo, hi))
+        row[f"{name}_szz"] = -s[2, 2]
+        row[f"{name}_sh"] = -0.5 * (s[0, 0] + s[1, 1])
+    return row
+
+
+def periodic(every=4000, axial=0.15, rate=1.0, hold_until=0.2, results=None):
+    """The triaxial test without walls: examples/lab/periodic_triaxial.toml's isotropic
+    compression by the cell's servo until every axis holds 100 kPa within 0.1 % and the rms
+    speed is below 1e-4 m/s (or ``hold_until`` s), then z shortened at the true strain
+    ``rate`` (1/s) while x and y hold 100 kPa, to ``axial`` strain. The table goes to
+    ``results`` (default examples/lab/results/periodic_triaxial.csv). The rms speed of the
+    compressed cell stays near 3e-4 m/s (rattlers: loose particles without gravity fly on
+    undamped), so the stage ends at ``hold_until`` with the stresses held."""
+    case = refdem.config.load(LAB / "periodic_triaxial.toml")
+    sim = refdem.Simulation.from_config(case, out_dir=OUT / "periodic_triaxial",
+                                        overwrite=True, progress=False)
+    lengths0 = sim.cell.arrays.length.copy()
+    rows = []
+    t0 = time.perf_counter()
+    while True:
+        sim.advance(every)
+        rows.append(_cell_row(sim, "isotropic", lengths0))
+        r = rows[-1]
+        done = abs(r["sigma_1"] / P0 - 1) < 1e-3 and abs(r["sigma_3"] / P0 - 1) < 1e-3 and \
+            r["rms_speed"] < 1e-4
+        if done or sim.time > hold_until:
+            break
+    state = "held" if done else f"stopped at t = {hold_until:g} s before holding"
+    print(f"periodic isotropic: {state} {P0:g} Pa at t = {sim.time:.4f} s "
+          f"({time.perf_counter() - t0:.0f} s): solid fraction "
+          f"{_solid_fraction(sim):.3f}, rms speed {r['rms_speed']:.2g} m/s")
+    t1 = time.perf_counter()
+    lengths1 = sim.cell.arrays.length.copy()
+    sim.set_cell_motion("z", rate=-rate)
+    steps = int(round(-math.log(1.0 - axial) / rate / sim.prm[0]))
+    done = 0
+    while done < steps:
+        n = min(every, steps - done)
+        sim.advance(n)
+        done += n
+        rows.append(_cell_row(sim, "triaxial", lengths1))
+        if len(rows) % 10 == 0:
+            rate_now = done / (time.perf_counter() - t1)
+            print(f"periodic triaxial: axial strain {rows[-1]['axial_strain']:.4f}, q = "
+                  f"{rows[-1]['q']:.4g} Pa, {rate_now:.0f} steps/s, ETA "
+                  f"{(steps - done) / rate_now:.0f} s", file=sys.stderr)
+    table = pd.DataFrame(rows)
+    table.to_csv(results or RESULTS / "periodic_triaxial.csv", index=False, float_format="%.6g")
+    tri = table[table.stage == "triaxial"]
+    peak = tri.loc[tri.q.idxmax()]
+    print(f"periodic triaxial: peak q {peak.q:.4g} Pa at axial strain {peak.axial_strain:.4f}, "
+          f"phi_peak {peak.phi_mobilised:.1f} deg; at the end phi "
+          f"{tri.phi_mobilised.iloc[-1]:.1f} deg, volumetric strain "
+          f"{tri.volumetric_strain.iloc[-1]:.4f}; sigma_3 within "
+          f"{100 * (tri.sigma_3 / P0 - 1).abs().max():.2f} % of 100 kPa")
+    return table
+
+
+def _solid_fraction(sim):
+    st = sim.state
+    n = st.nown
+    return float(np.sum(4.0 / 3.0 * np.pi * st.radius[:n] ** 3) /
+                 np.prod(sim.cell.arrays.length))
+
+
 def figures():
     """docs/figures/lab/*.png from the committed results."""
     import matplotlib
@@ -228,15 +313,37 @@ def figures():
     fig.tight_layout()
     fig.savefig(FIGURES / "oedometer.png", dpi=110)
     plt.close(fig)
+
+    per = pd.read_csv(RESULTS / "periodic_triaxial.csv")
+    p = per[per.stage == "triaxial"]
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    axes[0].plot(100 * t.axial_strain, t.q / 1e3, label="walls, 1,536 spheres")
+    axes[0].plot(100 * p.axial_strain, p.q / 1e3, label="periodic cell, 1,000 spheres")
+    axes[0].set_ylabel("deviator q = σ1 − σ3 (kPa)")
+    axes[0].legend(fontsize=8)
+    axes[1].plot(100 * t.axial_strain, 100 * t.volumetric_strain)
+    axes[1].plot(100 * p.axial_strain, 100 * p.volumetric_strain)
+    axes[1].set_ylabel("volumetric strain (%, compression positive)")
+    axes[2].plot(100 * t.axial_strain, t.phi_mobilised)
+    axes[2].plot(100 * p.axial_strain, p.phi_mobilised)
+    axes[2].set_ylabel("mobilised friction angle (°)")
+    for ax in axes:
+        ax.set_xlabel("axial strain (%)")
+        ax.grid(alpha=0.3)
+    fig.suptitle("drained triaxial tests at σ3 = 100 kPa: with walls, and in a periodic cell "
+                 "(cell stresses)")
+    fig.tight_layout()
+    fig.savefig(FIGURES / "periodic_triaxial.png", dpi=110)
+    plt.close(fig)
     print(f"figures in {FIGURES}")
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("what", choices=("oedometer", "triaxial", "figures", "all"))
+    ap.add_argument("what", choices=("oedometer", "triaxial", "periodic", "figures", "all"))
     ap.add_argument("--bed", type=Path, default=BED, help="the deposited bed (final.h5)")
     args = ap.parse_args(argv)
-    if args.what != "figures" and not args.bed.exists():
+    if args.what not in ("figures", "periodic") and not args.bed.exists():
         sys.exit(f"lab_tests: {args.bed} does not exist: run "
                  f"`.venv/bin/refdem run examples/deposit_1536.toml` first")
     RESULTS.mkdir(parents=True, exist_ok=True)
@@ -245,6 +352,8 @@ def main(argv=None):
         oedometer(args.bed)
     if args.what in ("triaxial", "all"):
         triaxial(args.bed)
+    if args.what in ("periodic", "all"):
+        periodic()
     if args.what in ("figures", "all"):
         figures()
 
