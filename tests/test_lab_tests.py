@@ -14,13 +14,19 @@ ROOT = Path(__file__).resolve().parents[1]
 PEER = ROOT / "tests" / "data" / "liggghts_peer"
 
 
-@pytest.mark.slow
-def test_the_triaxial_stages_run_and_the_lid_moves_as_asked(tmp_path):
+@pytest.fixture
+def lab(tmp_path):
+    """examples/lab/lab_tests.py as a module, its runs' outputs in tmp_path."""
     spec = importlib.util.spec_from_file_location("lab_tests", ROOT / "examples" / "lab" /
                                                   "lab_tests.py")
-    lab = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(lab)
-    lab.OUT = tmp_path / "out"
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.OUT = tmp_path / "out"
+    return module
+
+
+@pytest.mark.slow
+def test_the_triaxial_stages_run_and_the_lid_moves_as_asked(lab, tmp_path):
     bed = tmp_path / "bed.h5"
     sg.write(bed, sg.read(PEER / "peer.atoms.dump", format="liggghts"))
     soft = {"youngs_modulus": 1e8, "poisson_ratio": 0.25, "density": 2650.0, "friction": 0.5,
@@ -40,12 +46,7 @@ def test_the_triaxial_stages_run_and_the_lid_moves_as_asked(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_periodic_triaxial_stages_run_and_the_cell_deforms_as_asked(tmp_path):
-    spec = importlib.util.spec_from_file_location("lab_tests", ROOT / "examples" / "lab" /
-                                                  "lab_tests.py")
-    lab = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(lab)
-    lab.OUT = tmp_path / "out"
+def test_the_periodic_triaxial_stages_run_and_the_cell_deforms_as_asked(lab, tmp_path):
     out = tmp_path / "periodic.csv"
     table = lab.periodic(every=1000, axial=0.002, rate=1.0, hold_until=0.002, results=out)
     written = pd.read_csv(out)

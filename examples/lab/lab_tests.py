@@ -140,30 +140,40 @@ def triaxial(bed=BED, every=2000, axial=0.15, rate=0.05, material=MATERIAL, hold
           f"{P0:g} Pa at t = {sim.time:.4f} s ({time.perf_counter() - t0:.0f} s): sigma_1 "
           f"{r['sigma_1']:.5g} Pa, sigma_3 {r['sigma_3']:.5g} Pa, rms speed "
           f"{r['rms_speed']:.2g} m/s")
-    t1 = time.perf_counter()
     # stage 2: the lid at constant speed, the sides at constant stress
     box1 = sim.walls.box()
     sim.set_wall_motion("z+", velocity=rate)
     h1 = box1[1][2] - box1[0][2]
     steps = int(round(axial * h1 / rate / sim.prm[0]))
+    table = _shear(sim, steps, every, rows, lambda: _row(sim, "triaxial", box1), "triaxial",
+                   results or RESULTS / "triaxial.csv")
+    return table
+
+
+def _shear(sim, steps, every, rows, row, label, results):
+    """The shearing stage: ``steps`` steps in chunks of ``every``, a ``row()`` after each (a
+    progress line with the rate and time left every 10), the table of all ``rows`` written to
+    ``results``, and its peak printed."""
+    t1 = time.perf_counter()
     done = 0
     while done < steps:
         n = min(every, steps - done)
         sim.advance(n)
         done += n
-        rows.append(_row(sim, "triaxial", box1))
+        rows.append(row())
         if len(rows) % 10 == 0:
             rate_now = done / (time.perf_counter() - t1)
-            print(f"triaxial: axial strain {rows[-1]['axial_strain']:.4f}, q = "
+            print(f"{label}: axial strain {rows[-1]['axial_strain']:.4f}, q = "
                   f"{rows[-1]['q']:.4g} Pa, {rate_now:.0f} steps/s, ETA "
                   f"{(steps - done) / rate_now:.0f} s", file=sys.stderr)
     table = pd.DataFrame(rows)
-    table.to_csv(results or RESULTS / "triaxial.csv", index=False, float_format="%.6g")
+    table.to_csv(results, index=False, float_format="%.6g")
     tri = table[table.stage == "triaxial"]
     peak = tri.loc[tri.q.idxmax()]
-    print(f"triaxial: peak q {peak.q:.4g} Pa at axial strain {peak.axial_strain:.4f}, "
+    print(f"{label}: peak q {peak.q:.4g} Pa at axial strain {peak.axial_strain:.4f}, "
           f"phi_peak {peak.phi_mobilised:.1f} deg; at the end phi {tri.phi_mobilised.iloc[-1]:.1f}"
-          f" deg, volumetric strain {tri.volumetric_strain.iloc[-1]:.4f}")
+          f" deg, volumetric strain {tri.volumetric_strain.iloc[-1]:.4f}; sigma_3 within "
+          f"{100 * (tri.sigma_3 / P0 - 1).abs().max():.2f} % of 100 kPa")
     return table
 
 
@@ -217,31 +227,11 @@ def periodic(every=4000, axial=0.15, rate=1.0, hold_until=0.2, results=None):
     print(f"periodic isotropic: {state} {P0:g} Pa at t = {sim.time:.4f} s "
           f"({time.perf_counter() - t0:.0f} s): solid fraction "
           f"{_solid_fraction(sim):.3f}, rms speed {r['rms_speed']:.2g} m/s")
-    t1 = time.perf_counter()
     lengths1 = sim.cell.arrays.length.copy()
     sim.set_cell_motion("z", rate=-rate)
     steps = int(round(-math.log(1.0 - axial) / rate / sim.prm[0]))
-    done = 0
-    while done < steps:
-        n = min(every, steps - done)
-        sim.advance(n)
-        done += n
-        rows.append(_cell_row(sim, "triaxial", lengths1))
-        if len(rows) % 10 == 0:
-            rate_now = done / (time.perf_counter() - t1)
-            print(f"periodic triaxial: axial strain {rows[-1]['axial_strain']:.4f}, q = "
-                  f"{rows[-1]['q']:.4g} Pa, {rate_now:.0f} steps/s, ETA "
-                  f"{(steps - done) / rate_now:.0f} s", file=sys.stderr)
-    table = pd.DataFrame(rows)
-    table.to_csv(results or RESULTS / "periodic_triaxial.csv", index=False, float_format="%.6g")
-    tri = table[table.stage == "triaxial"]
-    peak = tri.loc[tri.q.idxmax()]
-    print(f"periodic triaxial: peak q {peak.q:.4g} Pa at axial strain {peak.axial_strain:.4f}, "
-          f"phi_peak {peak.phi_mobilised:.1f} deg; at the end phi "
-          f"{tri.phi_mobilised.iloc[-1]:.1f} deg, volumetric strain "
-          f"{tri.volumetric_strain.iloc[-1]:.4f}; sigma_3 within "
-          f"{100 * (tri.sigma_3 / P0 - 1).abs().max():.2f} % of 100 kPa")
-    return table
+    return _shear(sim, steps, every, rows, lambda: _cell_row(sim, "triaxial", lengths1),
+                  "periodic triaxial", results or RESULTS / "periodic_triaxial.csv")
 
 
 def _solid_fraction(sim):
