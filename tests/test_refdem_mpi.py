@@ -289,16 +289,19 @@ def test_moving_and_servo_walls_under_mpi(tmp_path):
 
 
 PERIODIC = AGITATED.format(steps=2000, every=0, checkpoint=0, blocks="").replace(
-    'walls = ["x-", "x+", "y-", "y+", "z-", "z+"]', 'periodic = "xy"\nwalls = ["z-", "z+"]').replace(
-    'formula = "bagi"', 'formula = "bagi"\nbounds = "container"')
+    'walls = ["x-", "x+", "y-", "y+", "z-", "z+"]',
+    'periodic = "xy"\nwalls = ["z-", "z+"]').replace(
+    'formula = "bagi"', 'formula = "bagi"\nbounds = "container"').replace(
+    'damping_ratio = 0.3', 'damping_ratio = 0.3\nrolling_resistance = 0.1')
 
 
 def test_periodic_cells_are_bitwise_independent_of_the_rank_count(tmp_path):
-    """Periodic along x and y: on 2 ranks a block's two x-neighbours are one rank (two image
-    codes), on 3 the ends of the row meet across the face; the same trajectory as on 1 rank, and
-    the in-run stress equals stressgrid's on the gathered (periodic) snapshot."""
+    """Periodic along x and y, with rolling resistance (its springs migrate with their
+    particles): on 2 ranks a block's two x-neighbours are one rank (two image codes), on 3 the
+    ends of the row meet across the face; the same trajectory as on 1 rank, and the in-run
+    stress equals stressgrid's on the gathered (periodic) snapshot."""
     case = write_case(tmp_path / "case.toml", PERIODIC)
-    assert 'periodic = "xy"' in PERIODIC
+    assert 'periodic = "xy"' in PERIODIC and "rolling_resistance = 0.1" in PERIODIC
     ref = None
     for p in (1, 2, 3):
         run(p, case, tmp_path / f"p{p}")

@@ -69,6 +69,39 @@ def test_forces_equal_the_centre_copy_of_the_bed_replicated_3x3x3(shape):
         rep.advance(5)                          # springs, damping and turning ellipsoids too
 
 
+@pytest.mark.parametrize("shape", ["sphere", "ellipsoid"])
+def test_both_computations_of_a_contact_across_a_face_keep_the_same_spring(shape):
+    """A contact across a face is computed by each of its particles with the other's image;
+    the two must be the same numbers, or the pair's two springs drift apart and, once it no
+    longer crosses the face (a particle wrapped), two ranks would go on from different springs.
+    After 200 steps every spring of the slots equals its partner's, bitwise."""
+    L, x, r, v, w, rng = jittered_bed(seed=3)
+    n = len(x)
+    extra = {}
+    if shape == "ellipsoid":
+        q = rng.normal(size=(n, 4))
+        extra = dict(semi=np.c_[r, 0.8 * r, 0.6 * r] * 1.1,
+                     q=q / np.linalg.norm(q, axis=1)[:, None])
+    sim = refdem.Simulation.from_state(
+        x, r, v, w, material=dict(MATERIAL, rolling_resistance=0.1) if shape == "sphere" else
+        MATERIAL, run=dict(dt=1e-6, steps=10, gravity=[0.0, 0.0, 0.0]), progress=False,
+        container={"lo": [0, 0, 0], "hi": L.tolist(), "periodic": "xyz", "walls": []}, **extra)
+    sim.advance(200)
+    st = sim.state
+    sim.pairs.springs_to_slots(st)
+    row = {int(g): k for k, g in enumerate(st.gid[:st.nown])}
+    springs = {}
+    for k in range(st.nown):
+        for h in range(st.hist_n[k]):
+            springs[(int(st.gid[k]), int(st.hist_gid[k, h]))] = st.hist_s[k, h].copy()
+    across = 0
+    for (a, b), s in springs.items():
+        np.testing.assert_array_equal(springs[(b, a)], s)
+        d = np.abs(sim.x[row[a]] - sim.x[row[b]])
+        across += bool((d > 0.5 * L).any())
+    assert across >= 10                          # pairs across a face, kept by both sides
+
+
 @pytest.mark.parametrize("code", [(1, 0, 0), (0, 0, -1), (1, -1, 0), (1, 1, 1)],
                          ids=["face x", "face z", "edge xy", "corner xyz"])
 def test_a_contact_across_a_face_an_edge_and_a_corner(code):

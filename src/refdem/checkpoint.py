@@ -28,7 +28,7 @@ from .state import CHECKPOINT
 FORMAT = "refdem-checkpoint"
 SCHEMA_VERSION = 2
 # dataset -> shape after the particle count n (None: the first axis is not n)
-DATASETS = {"ids": (), "radius": (), "x": (3,), "v": (3,), "w": (3,), "whist": (6, 3),
+DATASETS = {"ids": (), "radius": (), "x": (3,), "v": (3,), "w": (3,), "whist": (6, 6),
             "F": (3,), "T": (3,), "slots": None, "energy": None}
 ELLIPSOID_DATASETS = {"semi": (3,), "q": (4,), "L": (3,)}
 # the walls' positions and speeds (moving walls; absent from files of earlier versions)
@@ -159,7 +159,12 @@ def _read(p, f, h5py):
     for name, tail in names.items():
         want = (n, *tail) if tail is not None else None
         if name == "slots":
-            want = (arrays["slots"].shape[0], 5) if arrays["slots"].ndim == 2 else (0, 5)
+            want = (arrays["slots"].shape[0], 8) if arrays["slots"].ndim == 2 else (0, 8)
+            if arrays["slots"].ndim == 2 and arrays["slots"].shape[1] == 5:
+                # an earlier version's: tangential springs only (no rolling ones)
+                arrays["slots"] = np.pad(arrays["slots"], ((0, 0), (0, 3)))
+        elif name == "whist" and arrays["whist"].shape[1:] == (6, 3):
+            arrays["whist"] = np.pad(arrays["whist"], ((0, 0), (0, 0), (0, 3)))
         elif name == "energy":
             want = (3,)
         elif name in FIXED_SHAPES:
@@ -279,7 +284,7 @@ def write(path, step, time, case, ranks, rows, slots, energy, ellipsoid, walls=N
         f["radius"] = rows[:, c["radius"]][:, 0]
         for name in ("x", "v", "w", "F", "T"):
             f[name] = rows[:, c[name]]
-        f["whist"] = rows[:, c["whist"]].reshape(-1, 6, 3)
+        f["whist"] = rows[:, c["whist"]].reshape(-1, 6, 6)
         f["slots"] = slots
         f["energy"] = energy
         if ellipsoid:

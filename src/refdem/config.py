@@ -30,6 +30,8 @@ class MaterialConfig:
     fixed_hertz_radius: float | None = None   # test option: R* of every ellipsoid contact
     rolling_damping: float = 0.0              # ellipsoids: damping ratio of relative rotation
     local_damping: float = 0.0                # Cundall's local damping coefficient alpha
+    rolling_resistance: float = 0.0           # spheres: coefficient of rolling resistance mu_r
+    rolling_resistance_damping: float = 0.3   # spheres: its damping ratio eta_r
 
 
 @dataclass(frozen=True)
@@ -459,7 +461,10 @@ def from_dict(data: dict, source="<dict>") -> Case:
         fixed_hertz_radius=m.take("fixed_hertz_radius", float, check=pos, what="> 0 (m)"),
         rolling_damping=m.take("rolling_damping", float, check=nonneg, what=">= 0"),
         local_damping=m.take("local_damping", float, check=lambda v: 0 <= v < 1,
-                             what="in [0, 1)"))
+                             what="in [0, 1)"),
+        rolling_resistance=m.take("rolling_resistance", float, check=nonneg, what=">= 0"),
+        rolling_resistance_damping=m.take("rolling_resistance_damping", float, check=nonneg,
+                                          what=">= 0"))
     m.done()
 
     p = _Section(src, "particles", _table(top, "particles"), ParticlesConfig)
@@ -598,6 +603,9 @@ def from_dict(data: dict, source="<dict>") -> Case:
     walls = _wall_motions(src, top.data.pop("walls", {}), container)
     cell = _cell_motions(src, top.data.pop("cell", {}), container)
     top.done()
+    if material.rolling_resistance > 0 and particles.shape == "ellipsoid":
+        _err(src, "material.rolling_resistance", "applies to sphere contacts only (ellipsoids "
+                                                  "have rolling_damping)")
     if material.rolling_damping > 0 and particles.shape != "ellipsoid":
         _err(src, "material.rolling_damping", "applies to ellipsoid contacts only "
                                                "(particles.shape = \"ellipsoid\")")

@@ -81,4 +81,6 @@ def pack_params(case, radius) -> np.ndarray:
     prm[K.P_RSTAR] = m.fixed_hertz_radius or 0.0
     prm[K.P_XIR] = m.rolling_damping
     prm[K.P_LOCAL] = m.local_damping
+    prm[K.P_MUR] = m.rolling_resistance
+    prm[K.P_ETAR] = m.rolling_resistance_damping
     return prm

@@ -23,7 +23,8 @@ class TooManyCells(Exception):
 
 class PairList:
     """Pairs of local particles closer than their radii plus ``skin`` (found with cells of
-    ``cell``), in rows per owned particle (``row_start``, partner ``nb_j``, spring ``nb_s``),
+    ``cell``), in rows per owned particle (``row_start``, partner ``nb_j``, springs ``nb_s``
+    (tangential) and ``nb_r`` (rolling)),
     with ``proc`` (local rows in global-id order), ``near`` (a bit per wall within reach) and
     ``x_ref`` (the positions at the build, against which the skin is checked).
 
@@ -42,6 +43,7 @@ class PairList:
         self.pb = np.zeros(cap, np.int64)
         self._nb_j = np.zeros(cap, np.int64)
         self._nb_s = np.zeros((cap, 3))
+        self._nb_r = np.zeros((cap, 3))
         self.rec = _record(cap)
         if not hasattr(self, "rec_w"):
             self.rec_w = _record(6 * nown + 64)
@@ -51,7 +53,7 @@ class PairList:
         if self.cap == 0:
             return
         while not K.list_to_slots(st.nown, st.gid, self.row_start, self.nb_j, self.nb_s,
-                                  st.hist_n, st.hist_gid, st.hist_s):
+                                  self.nb_r, st.hist_n, st.hist_gid, st.hist_s):
             st.grow_slots()
 
     def build(self, st, walls):
@@ -61,9 +63,11 @@ class PairList:
         nloc = st.nlocal
         nown = st.nown
         cell = self.cell
+        # where each particle is: a periodic image at its particle's place plus its shift
+        x = st.x + st.shift[:, :3] if len(st.shift) else st.x
         if nloc:
-            lo = st.x.min(axis=0) - 0.5 * cell
-            span = st.x.max(axis=0) + 0.5 * cell - lo
+            lo = x.min(axis=0) - 0.5 * cell
+            span = x.max(axis=0) + 0.5 * cell - lo
         else:
             lo, span = np.zeros(3), np.full(3, cell)
         dims = np.maximum(np.ceil(span / cell).astype(np.int64), 1)
@@ -78,7 +82,7 @@ class PairList:
         if self.cap == 0:
             self.alloc(8 * nloc + 64, nown)
         while True:
-            m = K.build_pairs(st.x, st.radius, st.gid, nown, nloc, skin, lo, inv_cell, dims,
+            m = K.build_pairs(x, st.radius, st.gid, nown, nloc, skin, lo, inv_cell, dims,
                               start, order, cell_of, self.pa, self.pb)
             if m >= -1:
                 break
@@ -89,10 +93,11 @@ class PairList:
         self.row_start = np.zeros(nloc + 1, np.int64)
         self.nb_j = self._nb_j[:m]
         self.nb_s = self._nb_s[:m]
+        self.nb_r = self._nb_r[:m]
         K.pair_rows(self.pa, self.pb, m, nloc, self.row_start, self.nb_j, st.gid)
         self.proc = np.argsort(st.gid, kind="stable")
-        K.slots_to_list(nown, st.gid, self.row_start, self.nb_j, self.nb_s, st.hist_n,
-                        st.hist_gid, st.hist_s)
+        K.slots_to_list(nown, st.gid, self.row_start, self.nb_j, self.nb_s, self.nb_r,
+                        st.hist_n, st.hist_gid, st.hist_s)
         st.resize_forces()
         self.near = np.zeros(nown, np.int64)
         K.wall_masks(st.x, st.radius, nown, skin, walls.arrays, self.near)
@@ -107,6 +112,7 @@ class PairList:
         self.row_start = np.zeros(nloc + 1, np.int64)
         self.nb_j = self._nb_j[:0]
         self.nb_s = self._nb_s[:0]
+        self.nb_r = self._nb_r[:0]
 
 
 def _record(cap):

@@ -26,9 +26,10 @@ class SphereModel:
 
     def force_step(self, sim, record):
         st, pl, wl = sim.state, sim.pairs, sim.walls
-        K.force_step(st.x, st.v, st.w, st.radius, st.mass, sim.gravity, st.nown, pl.proc,
-                     pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.arrays, st.F, st.T,
-                     sim.prm, sim.energy, record, pl.rec, pl.rec_w, sim.counts)
+        K.force_step(st.x, st.v, st.w, st.radius, st.mass, st.inertia, sim.gravity, st.nown,
+                     pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.nb_r, pl.near, st.whist,
+                     wl.arrays, st.F, st.T, sim.prm, sim.energy, record, pl.rec, pl.rec_w,
+                     sim.counts, st.shift)
 
     def kick(self, sim, h):
         st = sim.state
@@ -45,9 +46,10 @@ class SphereModel:
         c, d = sim.cell, sim.dom
         return KS.advance_block(
             left, st.x, st.v, st.w, st.radius, st.mass, st.inertia, sim.gravity, st.nown,
-            pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near, st.whist, wl.arrays, st.F, st.T,
+            pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.nb_r, pl.near, st.whist, wl.arrays,
+            st.F, st.T,
             pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w, sim.counts, True, sim.step,
-            wl.moving, c.arrays, c.periodic, c.moving, c.servo, d.image_src, d.image_code)
+            wl.moving, c.arrays, c.periodic, c.moving, c.servo, d.image_src, st.code, st.shift)
 
     def forward_orientations(self, sim, exchange, idx):
         """Ghost orientations after a ghost update: spheres have none."""
@@ -77,7 +79,7 @@ class EllipsoidModel(SphereModel):
         KE.force_step(st.x, st.v, st.w, st.M, st.semi, st.radius, st.mass, st.inertia,
                       sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
                       st.whist, wl.arrays, st.F, st.T, sim.prm, sim.energy, record, pl.rec,
-                      pl.rec_w, sim.counts, sim.stats)
+                      pl.rec_w, sim.counts, sim.stats, st.shift)
 
     def kick(self, sim, h):
         st = sim.state
@@ -98,7 +100,7 @@ class EllipsoidModel(SphereModel):
             st.inertia, sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
             st.whist, wl.arrays, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w,
             sim.counts, sim.stats, True, sim.step, wl.moving, c.arrays, c.periodic, c.moving,
-            c.servo, d.image_src, d.image_code)
+            c.servo, d.image_src, st.code, st.shift)
 
     def forward_orientations(self, sim, exchange, idx):
         """The ghosts' orientations from their owners, and their derived rotation columns."""

@@ -252,11 +252,13 @@ class Simulation:
                         f"along {'xyz'[a]}, two pair reaches ({2 * self.halo:.4g} m) or less"))
             idx = d.select_ghosts(st.x[:st.nown], lo, hi)
             code = d.send_code if cell.periodic else None
-            ghosts = d.exchange(st.ghost_rows(idx, code, cell))
+            ghosts = d.exchange(st.ghost_rows(idx, code))
             if cell.periodic:
-                ghosts = np.concatenate([ghosts, st.ghost_rows(d.image_src, d.image_code,
-                                                               cell)])
+                ghosts = np.concatenate([ghosts, st.ghost_rows(d.image_src, d.image_code)])
             st.append_ghosts(ghosts)
+            if cell.periodic:
+                st.shift = np.zeros((st.nlocal, 6))
+                KC.image_shifts(st.code, st.shift, st.nown, cell.arrays)
         try:
             built = self.pairs.build(st, self.walls)
         except TooManyCells as exc:
@@ -279,16 +281,15 @@ class Simulation:
             idx = d.send_idx
             if self._send_buf.shape[0] != len(idx):
                 self._send_buf = np.empty((len(idx), 9))
-            if cell.periodic:
-                KC.pack_images(idx, d.send_code, st.x, st.v, st.w, cell.arrays, self._send_buf)
-            else:
-                K.pack_state(idx, st.x, st.v, st.w, self._send_buf)
+            K.pack_state(idx, st.x, st.v, st.w, self._send_buf)
             K.unpack_state(d.exchange(self._send_buf), st.x, st.v, st.w, st.nown)
             self.model.forward_orientations(self, d.exchange, idx)
         if cell.periodic and len(d.image_src):
             first = st.nown + int(d.recv_counts.sum())
-            KC.local_images(d.image_src, d.image_code, st.x, st.v, st.w, first, cell.arrays)
+            KC.local_images(d.image_src, st.x, st.v, st.w, first)
             self.model.image_orientations(st, d.image_src, first)
+        if cell.moving:
+            KC.image_shifts(st.code, st.shift, st.nown, cell.arrays)
 
     def _check_domain(self):
         """Stop (on every rank) when an owned particle is far outside the container."""
@@ -318,8 +319,8 @@ class Simulation:
             st, pl = self.state, self.pairs
             if cell.servo:
                 KC.cell_sums(pl.rec, int(self.counts[K.C_PAIRS]), pl.rec_w,
-                             int(self.counts[K.C_WALLS]), st.x, st.radius, st.mass, st.nown,
-                             self.prm, cell.arrays)
+                             int(self.counts[K.C_WALLS]), st.x, st.shift, st.radius, st.mass,
+                             st.nown, self.prm, cell.arrays)
                 if self.size > 1:
                     self.dom.allreduce_sum(cell.arrays.sums)
             KC.cell_rates(cell.arrays, self.walls.p, self.step * self.prm[K.P_DT], st.x, st.v,
@@ -388,7 +389,7 @@ class Simulation:
         ca = cell.arrays
         kept = ca.sums.copy()
         KC.cell_sums(pl.rec, int(self.counts[K.C_PAIRS]), pl.rec_w, int(self.counts[K.C_WALLS]),
-                     st.x, st.radius, st.mass, st.nown, self.prm, ca)
+                     st.x, st.shift, st.radius, st.mass, st.nown, self.prm, ca)
         sums = ca.sums.copy()
         ca.sums[:] = kept
         self.dom.allreduce_sum(sums)

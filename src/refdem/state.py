@@ -50,13 +50,15 @@ class Layout:
         return np.concatenate(cols, axis=1)
 
 
+#: the numbers of a contact's spring: tangential displacement (3), then rolling torque (3)
+SPRING = 6
 _BASE = (("gid", 1), ("radius", 1), ("mass", 1), ("inertia", 1), ("x", 3), ("v", 3), ("w", 3))
 #: an owned particle as it migrates to another rank
-OWNED = Layout(_BASE + (("whist", 18),), (("semi", 3), ("q", 4), ("L", 3)))
-#: a ghost as its owner sends it
-GHOST = Layout(_BASE, (("semi", 3), ("q", 4)))
+OWNED = Layout(_BASE + (("whist", 36),), (("semi", 3), ("q", 4), ("L", 3)))
+#: a ghost as its owner sends it (with its image code in a periodic run; zeros otherwise)
+GHOST = Layout(_BASE + (("code", 3),), (("semi", 3), ("q", 4)))
 #: an owned particle in a checkpoint (this step's force and torque too)
-CHECKPOINT = Layout(_BASE + (("whist", 18), ("F", 3), ("T", 3)),
+CHECKPOINT = Layout(_BASE + (("whist", 36), ("F", 3), ("T", 3)),
                     (("semi", 3), ("q", 4), ("L", 3)))
 
 
@@ -65,8 +67,11 @@ class ParticleState:
 
     Per particle: ``gid`` (global id), ``radius`` (bounding radius for ellipsoids), ``mass``,
     ``inertia`` (scalar; ellipsoids: the mean of the principal moments), ``x``, ``v``, ``w``,
-    ``F``, ``T`` (this step's force and torque); owned only: ``whist`` (the six wall springs),
-    ``hist_n``/``hist_gid``/``hist_s`` (contact springs by partner id, ``nslot`` slots each).
+    ``F``, ``T`` (this step's force and torque), ``code`` (a periodic image's code, zero for
+    the others) and ``shift`` (periodic runs: each local particle's image shift, position then
+    velocity, :mod:`refdem.kernels.cell`; no rows otherwise); owned only: ``whist`` (the six
+    walls' springs: tangential, then rolling), ``hist_n``/``hist_gid``/``hist_s`` (contact springs by partner id,
+    tangential then rolling, :data:`SPRING` numbers each, ``nslot`` slots each).
     Ellipsoids add ``semi`` (semi-axes), ``q`` (orientation), ``L`` (angular momentum), ``ib``
     (principal moments) and ``M`` (the rotation's derived columns the kernels use).
     """
@@ -117,12 +122,14 @@ class ParticleState:
         self.x = np.ascontiguousarray(x, float)
         self.v = np.ascontiguousarray(v, float)
         self.w = np.ascontiguousarray(w, float)
+        self.code = np.zeros((n, 3))
+        self.shift = np.zeros((0, 6))
         self.F = np.zeros((n, 3))
         self.T = np.zeros((n, 3))
-        self.whist = np.zeros((n, 6, 3)) if whist is None else np.ascontiguousarray(whist)
+        self.whist = np.zeros((n, 6, SPRING)) if whist is None else np.ascontiguousarray(whist)
         self.hist_n = np.zeros(n, np.int64)
         self.hist_gid = np.zeros((n, self.nslot), np.int64)
-        self.hist_s = np.zeros((n, self.nslot, 3))
+        self.hist_s = np.zeros((n, self.nslot, SPRING))
         if self.ellipsoid and n:
             KE.derive(0, n, self.q, self.L, self.ib, self.semi, self.w, self.M, True)
 
@@ -132,12 +139,13 @@ class ParticleState:
         ell = {"semi": rows[:, o["semi"]], "q": rows[:, o["q"]],
                "L": rows[:, o["L"]]} if self.ellipsoid else {}
         self.set_owned(rows[:, 0].astype(np.int64), rows[:, 1], rows[:, o["x"]],
-                       rows[:, o["v"]], rows[:, o["w"]], rows[:, o["whist"]].reshape(-1, 6, 3),
+                       rows[:, o["v"]], rows[:, o["w"]], rows[:, o["whist"]].reshape(-1, 6, SPRING),
                        rows[:, 2], rows[:, 3], **ell)
 
     # ------------------------------------------------------------------ history slots
     def load_slots(self, rows):
-        """History rows (owner gid, partner gid, s0, s1, s2) into the owned particles' slots."""
+        """History rows (owner gid, partner gid, the spring's SPRING numbers) into the owned
+        particles' slots."""
         rows = np.asarray(rows, float)
         where = {int(g): i for i, g in enumerate(self.gid[:self.nown])}
         own = np.array([where.get(int(g), -1) for g in rows[:, 0]], np.int64) if len(rows) \
@@ -150,7 +158,7 @@ class ParticleState:
         for i, r in zip(own, rows):
             h = self.hist_n[i]
             self.hist_gid[i, h] = int(r[1])
-            self.hist_s[i, h] = r[2:5]
+            self.hist_s[i, h] = r[2:2 + SPRING]
             self.hist_n[i] = h + 1
 
     def set_slots(self, slots, counts):
@@ -162,14 +170,14 @@ class ParticleState:
         own = np.repeat(np.arange(len(sc)), sc)
         pos = np.arange(len(own)) - np.repeat(np.cumsum(sc) - sc, sc)
         self.hist_gid[own, pos] = slots[:, 0].astype(np.int64)
-        self.hist_s[own, pos] = slots[:, 1:4]
+        self.hist_s[own, pos] = slots[:, 1:1 + SPRING]
         self.hist_n[:] = sc
 
     def grow_slots(self, need=None):
         nslot = max(2 * self.nslot, need or 0)
         n = len(self.hist_n)
         g = np.zeros((n, nslot), np.int64)
-        s = np.zeros((n, nslot, 3))
+        s = np.zeros((n, nslot, SPRING))
         g[:, :self.nslot] = self.hist_gid
         s[:, :self.nslot] = self.hist_s
         self.hist_gid, self.hist_s, self.nslot = g, s, nslot
@@ -188,23 +196,23 @@ class ParticleState:
         arrays = {name: getattr(self, name)[:n] for name in layout.names(self.ellipsoid)}
         return layout.pack(self.ellipsoid, **arrays)
 
-    def ghost_rows(self, idx, code=None, cell=None):
+    def ghost_rows(self, idx, code=None):
         """Rows of the particles ``idx`` as ghosts for another rank (:data:`GHOST`); with
-        ``code`` (one image code per row) and the ``cell`` (a :class:`PeriodicCell`), as those
-        images."""
-        arrays = {name: getattr(self, name)[idx] for name in GHOST.names(self.ellipsoid)}
-        if code is not None and len(idx):
-            arrays["x"] = cell.shifted(arrays["x"], code)
-            arrays["v"] = cell.shifted(arrays["v"], code, velocity=True)
+        ``code`` (one image code per row), as those periodic images."""
+        names = [n for n in GHOST.names(self.ellipsoid) if n != "code"]
+        arrays = {name: getattr(self, name)[idx] for name in names}
+        arrays["code"] = np.zeros((len(idx), 3)) if code is None else code
         return GHOST.pack(self.ellipsoid, **arrays)
 
     def trim_to_owned(self):
         n = self.nown
-        names = ("gid", "radius", "mass", "inertia", "x", "v", "w")
+        names = ("gid", "radius", "mass", "inertia", "x", "v", "w", "code")
         if self.ellipsoid:
             names += ("semi", "q", "M")
         for name in names:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n]))
+        if len(self.shift):
+            self.shift = np.ascontiguousarray(self.shift[:n])
 
     def append_ghosts(self, g):
         """The ghosts (:data:`GHOST` rows) after the owned particles."""
@@ -217,6 +225,8 @@ class ParticleState:
         self.x = np.ascontiguousarray(np.concatenate([self.x, g[:, c["x"]]]))
         self.v = np.ascontiguousarray(np.concatenate([self.v, g[:, c["v"]]]))
         self.w = np.ascontiguousarray(np.concatenate([self.w, g[:, c["w"]]]))
+        self.code = np.ascontiguousarray(np.concatenate([np.zeros((self.nown, 3)),
+                                                         g[:, c["code"]]]))
         if self.ellipsoid:
             self.semi = np.ascontiguousarray(np.concatenate([self.semi, g[:, c["semi"]]]))
             self.q = np.ascontiguousarray(np.concatenate([self.q, g[:, c["q"]]]))
@@ -228,8 +238,10 @@ class ParticleState:
         """Keep the owned particles where ``keep`` (and drop every ghost); ``extra`` names more
         per-particle arrays of the caller's to cut alike."""
         n = self.nown
-        for name in ("gid", "radius", "mass", "inertia", "x", "v", "w", "F", "T"):
+        for name in ("gid", "radius", "mass", "inertia", "x", "v", "w", "F", "T", "code"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
+        if len(self.shift):
+            self.shift = np.ascontiguousarray(self.shift[:n][keep])
         more = ("semi", "q", "L", "ib", "M") if self.ellipsoid else ()
         for name in ("whist", "hist_n", "hist_gid", "hist_s") + more:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:n][keep]))
@@ -408,13 +420,6 @@ class PeriodicCell:
         """The cell (lo, hi) now (m); its non-periodic axes as the case gave them."""
         c = self.arrays
         return c.lo.copy(), c.lo + c.length
-
-    def shifted(self, values, code, velocity=False):
-        """Positions (or, with ``velocity``, velocities) of particles as their images
-        ``code``: as :func:`refdem.kernels.cell.shift` computes them."""
-        c = self.arrays
-        step = c.rate * c.length if velocity else c.length
-        return np.where(code != 0.0, values + code * step, values)
 
     def wrap_into(self, x):
         """Positions mapped into the cell on its periodic axes (a bed read from a file)."""

@@ -4,10 +4,12 @@ near its faces, its deformation and the servo that holds its stress.
 A periodic axis ``a`` of the cell spans ``[lo_a, lo_a + L_a)``. A particle leaving it re-enters
 at the opposite face, and each particle within a pair reach of a face has images, copies
 shifted by ``k_a L_a`` (``k`` in {-1, 0, 1} per axis, the image ``code``), that the pair list
-sees as ghosts. An image's position is ``x + k L`` and, in a deforming cell, its velocity
-``v + k L_dot`` (``L_dot = rate L``); both are computed by :func:`shift` alone, wherever the
-image is made (this rank, or a neighbour that sends it), so that a trajectory does not depend
-on the rank count.
+sees as ghosts. An image holds its particle's own position and velocity, and its shift in a
+row of ``shift`` (``k L``, and in a deforming cell ``k L_dot`` for the velocity,
+``L_dot = rate L``; zero for every other particle). The pair kernels add the difference of the
+two shifts to the second particle: a contact across a face is then computed from the same
+numbers by both of its particles' owners (``x_j + (k L) - x_i`` either way), so the two keep
+the same spring, and a trajectory does not depend on the rank count.
 
 A deforming axis changes its length at the true strain ``rate`` (1/s, positive: extension)
 about its centre. The particles' velocities are their whole velocities: when the rate changes
@@ -40,13 +42,6 @@ CELL_VIRIAL, CELL_STIFF = range(2)
 
 
 @exact_njit
-def shift(value, code, step):
-    """``value + code * step`` (code -1, 0 or 1); ``value`` itself for code 0 (a minus zero
-    stays one)."""
-    return value if code == 0.0 else value + code * step
-
-
-@exact_njit
 def wrap(x, v, nown, cell):
     """The owned particles that have left the cell on a periodic axis, back in through the
     opposite face (a deforming axis also changes their velocity by the image's). Returns True
@@ -60,39 +55,37 @@ def wrap(x, v, nown, cell):
         ldot = cell.rate[a] * L
         for i in range(nown):
             if x[i, a] >= lo + L:
-                x[i, a] = shift(x[i, a], -1.0, L)
-                v[i, a] = shift(v[i, a], -1.0, ldot)
+                x[i, a] = x[i, a] - L
+                v[i, a] = v[i, a] - ldot
                 moved = True
             elif x[i, a] < lo:
-                x[i, a] = shift(x[i, a], 1.0, L)
-                v[i, a] = shift(v[i, a], 1.0, ldot)
+                x[i, a] = x[i, a] + L
+                v[i, a] = v[i, a] + ldot
                 moved = True
     return moved
 
 
-@exact_njit
-def pack_images(idx, code, x, v, w, cell, out):
-    """Rows (x, v, w) of the particles ``idx`` as the images ``code`` (one row each) into
-    ``out``: the per-step message of a periodic run's ghosts."""
-    for r in range(idx.shape[0]):
-        i = idx[r]
+@njit
+def image_shifts(code, shift, first, cell):
+    """The shifts of the particles ``first`` on from their image codes, for the cell now:
+    ``k L`` (columns 0-2) and ``k rate L`` (3-5)."""
+    for g in range(first, code.shape[0]):
         for a in range(3):
             L = cell.length[a]
-            out[r, a] = shift(x[i, a], code[r, a], L)
-            out[r, 3 + a] = shift(v[i, a], code[r, a], cell.rate[a] * L)
-            out[r, 6 + a] = w[i, a]
+            shift[g, a] = code[g, a] * L
+            shift[g, 3 + a] = code[g, a] * (cell.rate[a] * L)
 
 
-@exact_njit
-def local_images(src, code, x, v, w, first, cell):
-    """This rank's own images (rows ``first`` on) from their particles ``src`` now."""
+@njit
+def local_images(src, x, v, w, first):
+    """This rank's own images (rows ``first`` on) from their particles ``src`` now (their own
+    positions and velocities: the shifts say where the images are)."""
     for r in range(src.shape[0]):
         i = src[r]
         g = first + r
         for a in range(3):
-            L = cell.length[a]
-            x[g, a] = shift(x[i, a], code[r, a], L)
-            v[g, a] = shift(v[i, a], code[r, a], cell.rate[a] * L)
+            x[g, a] = x[i, a]
+            v[g, a] = v[i, a]
             w[g, a] = w[i, a]
 
 
@@ -137,7 +130,7 @@ def box_volume(wa_p):
 
 
 @njit
-def cell_sums(rec, npair, rec_w, nwall, x, radius, mass, nown, prm, cell):
+def cell_sums(rec, npair, rec_w, nwall, x, shift, radius, mass, nown, prm, cell):
     """This step's sums of the recorded contacts whose first particle is owned (each contact
     once over the ranks): per axis, ``sum f_a l_a`` (the branch ``l`` from the first particle to
     the second, or to the wall contact point) and the stress-times-volume that one step at unit
@@ -154,9 +147,9 @@ def cell_sums(rec, npair, rec_w, nwall, x, radius, mass, nown, prm, cell):
         if i >= nown:
             continue
         j = rec.b[k]
-        b0 = x[j, 0] - x[i, 0]
-        b1 = x[j, 1] - x[i, 1]
-        b2 = x[j, 2] - x[i, 2]
+        b0 = x[j, 0] + (shift[j, 0] - shift[i, 0]) - x[i, 0]
+        b1 = x[j, 1] + (shift[j, 1] - shift[i, 1]) - x[i, 1]
+        b2 = x[j, 2] + (shift[j, 2] - shift[i, 2]) - x[i, 2]
         f0 = rec.force[k, 0]
         f1 = rec.force[k, 1]
         f2 = rec.force[k, 2]

@@ -147,14 +147,16 @@ def kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, h, dt, x_ref, half2
 
 @njit
 def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                nb_s, F, T, prm, energy, record, rec, counts, stats):
-    """The ellipsoid version of ``spheres.pair_forces`` (same canonical order). ``stats``
-    accumulates (narrow-phase calls, Newton iterations)."""
+                nb_s, F, T, prm, energy, record, rec, counts, stats, shift):
+    """The ellipsoid version of ``spheres.pair_forces`` (same canonical order; in a periodic
+    run the second particle's position and velocity with the two image shifts' difference).
+    ``stats`` accumulates (narrow-phase calls, Newton iterations)."""
     nloc = row_start.shape[0] - 1
     dt = prm[P_DT]
     limit = prm[P_LIMIT] > 0.5
     fixed_r = prm[P_RSTAR]
     xir = prm[P_XIR]
+    shifted = shift.shape[0] > 0
     weights(F, T, mass, gravity, nloc)
     npair = 0
     ncross = 0
@@ -171,9 +173,22 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
         vol_i = semi[i, 0] * semi[i, 1] * semi[i, 2]
         for k in range(k0, k1):
             j = nb_j[k]
-            b0 = x[j, 0] - x[i, 0]
-            b1 = x[j, 1] - x[i, 1]
-            b2 = x[j, 2] - x[i, 2]
+            xj0 = x[j, 0]
+            xj1 = x[j, 1]
+            xj2 = x[j, 2]
+            vj0 = v[j, 0]
+            vj1 = v[j, 1]
+            vj2 = v[j, 2]
+            if shifted:
+                xj0 += shift[j, 0] - shift[i, 0]
+                xj1 += shift[j, 1] - shift[i, 1]
+                xj2 += shift[j, 2] - shift[i, 2]
+                vj0 += shift[j, 3] - shift[i, 3]
+                vj1 += shift[j, 4] - shift[i, 4]
+                vj2 += shift[j, 5] - shift[i, 5]
+            b0 = xj0 - x[i, 0]
+            b1 = xj1 - x[i, 1]
+            b2 = xj2 - x[i, 2]
             rsum = radius[i] + radius[j]
             dist2 = b0 * b0 + b1 * b1 + b2 * b2
             if dist2 >= rsum * rsum:
@@ -195,7 +210,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
                 continue
             d, n0, n1, n2, c0, c1, c2, rstar, it = pair_geometry(
                 x[i, 0], x[i, 1], x[i, 2], M[i, 0], M[i, 1], M[i, 2], M[i, 3], M[i, 4], M[i, 5],
-                vol_i, x[j, 0], x[j, 1], x[j, 2], M[j, 0], M[j, 1], M[j, 2], M[j, 3], M[j, 4],
+                vol_i, xj0, xj1, xj2, M[j, 0], M[j, 1], M[j, 2], M[j, 3], M[j, 4],
                 M[j, 5], semi[j, 0] * semi[j, 1] * semi[j, 2])
             stats[0] += 1
             stats[1] += it
@@ -210,12 +225,12 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
             la0 = c0 - x[i, 0]
             la1 = c1 - x[i, 1]
             la2 = c2 - x[i, 2]
-            lb0 = c0 - x[j, 0]
-            lb1 = c1 - x[j, 1]
-            lb2 = c2 - x[j, 2]
-            u0 = v[j, 0] + w[j, 1] * lb2 - w[j, 2] * lb1 - (v[i, 0] + w[i, 1] * la2 - w[i, 2] * la1)
-            u1 = v[j, 1] + w[j, 2] * lb0 - w[j, 0] * lb2 - (v[i, 1] + w[i, 2] * la0 - w[i, 0] * la2)
-            u2 = v[j, 2] + w[j, 0] * lb1 - w[j, 1] * lb0 - (v[i, 2] + w[i, 0] * la1 - w[i, 1] * la0)
+            lb0 = c0 - xj0
+            lb1 = c1 - xj1
+            lb2 = c2 - xj2
+            u0 = vj0 + w[j, 1] * lb2 - w[j, 2] * lb1 - (v[i, 0] + w[i, 1] * la2 - w[i, 2] * la1)
+            u1 = vj1 + w[j, 2] * lb0 - w[j, 0] * lb2 - (v[i, 1] + w[i, 2] * la0 - w[i, 0] * la2)
+            u2 = vj2 + w[j, 0] * lb1 - w[j, 1] * lb0 - (v[i, 2] + w[i, 0] * la1 - w[i, 1] * la0)
             mi = mass[i]
             mj = mass[j]
             f0, f1, f2, s0, s1, s2, fn, ed, ef, ee = contact(
@@ -355,10 +370,10 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
 @njit
 def force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
                nb_s, near, whist, wa, F, T, prm, energy, record, rec, rec_w, counts,
-               stats):
+               stats, shift):
     """All forces and torques of the owned ellipsoids; the status in ``counts``."""
     pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                nb_s, F, T, prm, energy, record, rec, counts, stats)
+                nb_s, F, T, prm, energy, record, rec, counts, stats, shift)
     wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, prm, energy, record,
                 rec_w, counts)
     check_finite(F, T, nown, counts)

@@ -23,18 +23,19 @@ from collections import namedtuple
 import numpy as np
 
 from .._numba import exact_njit, njit
-from ..physics.hertz_mindlin import contact
+from ..physics.hertz_mindlin import contact, rolling
 
 # status codes
 OK, OVERFLOW, LEFT_DOMAIN, NOT_FINITE, REBUILD, SLOTS_FULL = range(6)
 
 # per-run scalar parameters (a float64 array, indices below)
 (P_DT, P_ESTAR, P_GSTAR, P_ESTAR_W, P_GSTAR_W, P_MU, P_MU_W, P_XI, P_XIT, P_LIMIT, P_SKIN, P_RT,
- P_RT_W, P_RSTAR, P_XIR, P_LOCAL) = range(16)
+ P_RT_W, P_RSTAR, P_XIR, P_LOCAL, P_MUR, P_ETAR) = range(18)
 # P_RSTAR > 0: a fixed Hertz radius for every ellipsoid contact (a test option);
 # P_XIR: the rolling damping ratio of ellipsoid contacts (0: none, docs/refdem.md#the-contact-law
-# as written); P_LOCAL: Cundall's local damping coefficient (0: none)
-NPARAM = 16
+# as written); P_LOCAL: Cundall's local damping coefficient (0: none); P_MUR, P_ETAR: the
+# coefficient of rolling resistance of sphere contacts (0: none) and its damping ratio
+NPARAM = 18
 # energy accumulators
 E_DAMP, E_FRIC, E_ELASTIC = range(3)
 # counts: touching pairs, wall contacts, status, particle, cross-rank touching pairs
@@ -185,17 +186,19 @@ def pair_rows(pa, pb, m, nloc, row_start, nb_j, gid):
 
 
 @njit
-def list_to_slots(nown, gid, row_start, nb_j, nb_s, hist_n, hist_gid, hist_s):
-    """Copy every non-zero spring of the list to the slots of its owned particles (partner
-    gid and spring, the spring in the pair's lower-gid-first orientation). Returns False when
-    a particle has more springs than slots."""
+def list_to_slots(nown, gid, row_start, nb_j, nb_s, nb_r, hist_n, hist_gid, hist_s):
+    """Copy every non-zero spring of the list (tangential ``nb_s`` and rolling ``nb_r``) to the
+    slots of its owned particles (partner gid and the six components, in the pair's
+    lower-gid-first orientation). Returns False when a particle has more springs than
+    slots."""
     nslot = hist_gid.shape[1]
     for i in range(nown):
         hist_n[i] = 0
     nloc = row_start.shape[0] - 1
     for a in range(nloc):
         for k in range(row_start[a], row_start[a + 1]):
-            if nb_s[k, 0] == 0.0 and nb_s[k, 1] == 0.0 and nb_s[k, 2] == 0.0:
+            if nb_s[k, 0] == 0.0 and nb_s[k, 1] == 0.0 and nb_s[k, 2] == 0.0 and \
+                    nb_r[k, 0] == 0.0 and nb_r[k, 1] == 0.0 and nb_r[k, 2] == 0.0:
                 continue
             b = nb_j[k]
             for side in range(2):
@@ -206,15 +209,15 @@ def list_to_slots(nown, gid, row_start, nb_j, nb_s, hist_n, hist_gid, hist_s):
                 if h >= nslot:
                     return False
                 hist_gid[o, h] = gid[b] if side == 0 else gid[a]
-                hist_s[o, h, 0] = nb_s[k, 0]
-                hist_s[o, h, 1] = nb_s[k, 1]
-                hist_s[o, h, 2] = nb_s[k, 2]
+                for c in range(3):
+                    hist_s[o, h, c] = nb_s[k, c]
+                    hist_s[o, h, 3 + c] = nb_r[k, c]
                 hist_n[o] = h + 1
     return True
 
 
 @njit
-def slots_to_list(nown, gid, row_start, nb_j, nb_s, hist_n, hist_gid, hist_s):
+def slots_to_list(nown, gid, row_start, nb_j, nb_s, nb_r, hist_n, hist_gid, hist_s):
     """The springs of a new list, from the slots of the pair's owned particle."""
     nloc = row_start.shape[0] - 1
     for a in range(nloc):
@@ -222,14 +225,14 @@ def slots_to_list(nown, gid, row_start, nb_j, nb_s, hist_n, hist_gid, hist_s):
             b = nb_j[k]
             o = a if a < nown else b
             partner = gid[b] if o == a else gid[a]
-            nb_s[k, 0] = 0.0
-            nb_s[k, 1] = 0.0
-            nb_s[k, 2] = 0.0
+            for c in range(3):
+                nb_s[k, c] = 0.0
+                nb_r[k, c] = 0.0
             for h in range(hist_n[o]):
                 if hist_gid[o, h] == partner:
-                    nb_s[k, 0] = hist_s[o, h, 0]
-                    nb_s[k, 1] = hist_s[o, h, 1]
-                    nb_s[k, 2] = hist_s[o, h, 2]
+                    for c in range(3):
+                        nb_s[k, c] = hist_s[o, h, c]
+                        nb_r[k, c] = hist_s[o, h, 3 + c]
                     break
 
 
@@ -365,15 +368,21 @@ def contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, want_ener
 
 
 @njit
-def gather_block(inb, nc, lane_i, lane_j, v, w, radius, mass):
+def gather_block(inb, nc, lane_i, lane_j, v, w, radius, mass, shift):
     """The rest of the first ``nc`` lanes' input (velocities, radii, masses) from their
-    particles."""
+    particles; in a periodic run (``shift`` has rows) an image's velocity with its shift."""
+    shifted = shift.shape[0] > 0
     for c in range(nc):
         i = np.uint64(lane_i[c])              # unsigned: no negative-index wraparound code
         j = np.uint64(lane_j[c])
-        inb[I_DV0 * BLOCK + c] = v[j, 0] - v[i, 0]
-        inb[I_DV1 * BLOCK + c] = v[j, 1] - v[i, 1]
-        inb[I_DV2 * BLOCK + c] = v[j, 2] - v[i, 2]
+        if shifted:
+            inb[I_DV0 * BLOCK + c] = v[j, 0] + (shift[j, 3] - shift[i, 3]) - v[i, 0]
+            inb[I_DV1 * BLOCK + c] = v[j, 1] + (shift[j, 4] - shift[i, 4]) - v[i, 1]
+            inb[I_DV2 * BLOCK + c] = v[j, 2] + (shift[j, 5] - shift[i, 5]) - v[i, 2]
+        else:
+            inb[I_DV0 * BLOCK + c] = v[j, 0] - v[i, 0]
+            inb[I_DV1 * BLOCK + c] = v[j, 1] - v[i, 1]
+            inb[I_DV2 * BLOCK + c] = v[j, 2] - v[i, 2]
         inb[I_WI0 * BLOCK + c] = w[i, 0]
         inb[I_WI1 * BLOCK + c] = w[i, 1]
         inb[I_WI2 * BLOCK + c] = w[i, 2]
@@ -384,6 +393,55 @@ def gather_block(inb, nc, lane_i, lane_j, v, w, radius, mass):
         inb[I_RJ * BLOCK + c] = radius[j]
         inb[I_MI * BLOCK + c] = mass[i]
         inb[I_MJ * BLOCK + c] = mass[j]
+
+
+@njit
+def rolling_block(inb, outb, nc, lane_k, lane_i, lane_j, inertia, nb_r, prm, want_energy):
+    """The rolling resistance of the first ``nc`` lanes of a computed block
+    (``physics.hertz_mindlin.rolling``): its torques and energies added to the lanes' outputs,
+    the rolling springs ``nb_r`` updated."""
+    estar = prm[P_ESTAR]
+    mur = prm[P_MUR]
+    etar = prm[P_ETAR]
+    dt = prm[P_DT]
+    for c in range(nc):
+        i = lane_i[c]
+        j = lane_j[c]
+        k = lane_k[c]
+        b0 = inb[I_B0 * BLOCK + c]
+        b1 = inb[I_B1 * BLOCK + c]
+        b2 = inb[I_B2 * BLOCK + c]
+        ri = inb[I_RI * BLOCK + c]
+        rj = inb[I_RJ * BLOCK + c]
+        mi = inb[I_MI * BLOCK + c]
+        mj = inb[I_MJ * BLOCK + c]
+        dist = math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        n0 = b0 / dist
+        n1 = b1 / dist
+        n2 = b2 / dist
+        rsum = ri + rj
+        rstar = ri * rj / rsum
+        kn = 2.0 * estar * math.sqrt(rstar * (rsum - dist))
+        fn = -(outb[O_F0 * BLOCK + c] * n0 + outb[O_F1 * BLOCK + c] * n1 +
+               outb[O_F2 * BLOCK + c] * n2)
+        ir = 1.0 / (1.0 / (inertia[i] + mi * ri * ri) + 1.0 / (inertia[j] + mj * rj * rj))
+        t0, t1, t2, m0, m1, m2, ed, ef, ee = rolling(
+            n0, n1, n2, inb[I_WI0 * BLOCK + c] - inb[I_WJ0 * BLOCK + c],
+            inb[I_WI1 * BLOCK + c] - inb[I_WJ1 * BLOCK + c],
+            inb[I_WI2 * BLOCK + c] - inb[I_WJ2 * BLOCK + c], nb_r[k, 0], nb_r[k, 1], nb_r[k, 2],
+            kn, fn, rstar, ir, mur, etar, dt, want_energy)
+        nb_r[k, 0] = m0
+        nb_r[k, 1] = m1
+        nb_r[k, 2] = m2
+        outb[O_TI0 * BLOCK + c] += t0
+        outb[O_TI1 * BLOCK + c] += t1
+        outb[O_TI2 * BLOCK + c] += t2
+        outb[O_TJ0 * BLOCK + c] -= t0
+        outb[O_TJ1 * BLOCK + c] -= t1
+        outb[O_TJ2 * BLOCK + c] -= t2
+        outb[O_ED * BLOCK + c] += ed
+        outb[O_EF * BLOCK + c] += ef
+        outb[O_EE * BLOCK + c] += ee
 
 
 @njit
@@ -425,8 +483,8 @@ def scatter_block(outb, nc, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, r
 
 
 @njit
-def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
-                energy, record, rec, counts):
+def pair_forces(x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j, nb_s, nb_r,
+                F, T, prm, energy, record, rec, counts, shift):
     """Weights, then every listed pair's force and torques added to both particles, springs
     updated.
 
@@ -438,7 +496,10 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
     keeps), each block's contact law is computed at once, and its lanes are added in order.
     Energies are counted by the rank that owns the pair's first particle. With ``record`` every
     touching pair's local indices, contact point and force on the first particle are written to
-    the ``rec_*`` arrays.
+    the ``rec_*`` arrays. With rolling resistance (``prm[P_MUR] > 0``) each block's rolling
+    torques are added before the scatter (``rolling_block``; rolling springs ``nb_r``). In a
+    periodic run the second particle's position and velocity get the difference of the two
+    particles' image shifts (``kernels.cell``).
     """
     nloc = row_start.shape[0] - 1
     dt = prm[P_DT]
@@ -449,6 +510,8 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
     mu = prm[P_MU]
     xi = prm[P_XI]
     xit = prm[P_XIT]
+    rolls = prm[P_MUR] > 0.0
+    shifted = shift.shape[0] > 0
     weights(F, T, mass, gravity, nloc)
     # every lane that is read has been written first: no need to clear the buffers
     inb = np.empty(NIN * BLOCK)
@@ -479,9 +542,14 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
         for kk in range(k0, k1):
             k = np.uint64(kk)                 # unsigned: no negative-index wraparound code
             j = np.uint64(nb_j[k])
-            b0 = x[j, 0] - xi0
-            b1 = x[j, 1] - xi1
-            b2 = x[j, 2] - xi2
+            if shifted:
+                b0 = x[j, 0] + (shift[j, 0] - shift[i, 0]) - xi0
+                b1 = x[j, 1] + (shift[j, 1] - shift[i, 1]) - xi1
+                b2 = x[j, 2] + (shift[j, 2] - shift[i, 2]) - xi2
+            else:
+                b0 = x[j, 0] - xi0
+                b1 = x[j, 1] - xi1
+                b2 = x[j, 2] - xi2
             rsum = ri + radius[j]
             touch = b0 * b0 + b1 * b1 + b2 * b2 < rsum * rsum
             u = np.uint64(c)
@@ -498,20 +566,29 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
             nb_s[k, 0] = s0 if touch else 0.0
             nb_s[k, 1] = s1 if touch else 0.0
             nb_s[k, 2] = s2 if touch else 0.0
+            if rolls and not touch:
+                nb_r[k, 0] = 0.0
+                nb_r[k, 1] = 0.0
+                nb_r[k, 2] = 0.0
             lane_k[u] = k
             lane_i[u] = i
             lane_j[u] = j
             c += 1 if touch else 0
             if c == BLOCK:
-                gather_block(inb, c, lane_i, lane_j, v, w, radius, mass)
+                gather_block(inb, c, lane_i, lane_j, v, w, radius, mass, shift)
                 contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, record)
+                if rolls:
+                    rolling_block(inb, outb, c, lane_k, lane_i, lane_j, inertia, nb_r, prm,
+                                  record)
                 scatter_block(outb, c, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums,
                               record, rec, npair)
                 npair += c
                 c = 0
     if c:
-        gather_block(inb, c, lane_i, lane_j, v, w, radius, mass)
+        gather_block(inb, c, lane_i, lane_j, v, w, radius, mass, shift)
         contact_block(inb, outb, estar, gstar, rt, mu, xi, xit, dt, limit, record)
+        if rolls:
+            rolling_block(inb, outb, c, lane_k, lane_i, lane_j, inertia, nb_r, prm, record)
         scatter_block(outb, c, lane_k, lane_i, lane_j, x, nown, nb_s, F, T, sums, record,
                       rec, npair)
         npair += c
@@ -524,11 +601,12 @@ def pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_
 
 
 @njit
-def wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy, record, rec_w,
-                counts):
+def wall_forces(x, v, w, radius, mass, inertia, nown, near, whist, wa, F, T, prm, energy, record,
+                rec_w, counts):
     """Contacts of the owned particles with the walls in their masks, added in wall order; a
     moving wall's speed enters the contacts' relative velocity; ``wa.sums`` gets each wall's
-    sums of this step."""
+    sums of this step. ``whist[i, k]`` holds the contact's tangential spring (0-2) and rolling
+    spring (3-5, with rolling resistance)."""
     walls_p, walls_n, sums = wa.p, wa.n, wa.sums
     sums[:] = 0.0
     estar_w = prm[P_ESTAR_W]
@@ -539,6 +617,7 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy,
     e_el = 0.0
     e_damp = 0.0
     e_fric = 0.0
+    rolls = prm[P_MUR] > 0.0
     for i in range(nown):
         mask = near[i]
         if mask == 0:
@@ -558,9 +637,8 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy,
                     (x[i, 2] - walls_p[k, 2]) * m2
             d = radius[i] - dist
             if d <= 0.0:
-                whist[i, k, 0] = 0.0
-                whist[i, k, 1] = 0.0
-                whist[i, k, 2] = 0.0
+                for c in range(6):
+                    whist[i, k, c] = 0.0
                 continue
             n0 = -m0
             n1 = -m1
@@ -592,8 +670,22 @@ def wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy,
             T[i, 0] += li * (n1 * f2 - n2 * f1)
             T[i, 1] += li * (n2 * f0 - n0 * f2)
             T[i, 2] += li * (n0 * f1 - n1 * f0)
-            wall_sum(sums, k, f0, f1, f2, m0, m1, m2, 2.0 * estar_w * math.sqrt(radius[i] * d),
-                     mass[i], prm[P_XI], dt)
+            kn = 2.0 * estar_w * math.sqrt(radius[i] * d)
+            if rolls:
+                t0, t1, t2, r0, r1, r2, ed, ef, ee = rolling(
+                    n0, n1, n2, w[i, 0], w[i, 1], w[i, 2], whist[i, k, 3], whist[i, k, 4],
+                    whist[i, k, 5], kn, fn, radius[i], inertia[i] + mass[i] * radius[i] ** 2,
+                    prm[P_MUR], prm[P_ETAR], dt, record)
+                whist[i, k, 3] = r0
+                whist[i, k, 4] = r1
+                whist[i, k, 5] = r2
+                T[i, 0] += t0
+                T[i, 1] += t1
+                T[i, 2] += t2
+                e_damp += ed
+                e_fric += ef
+                e_el += ee
+            wall_sum(sums, k, f0, f1, f2, m0, m1, m2, kn, mass[i], prm[P_XI], dt)
             if record:
                 record_contact(rec_w, nwall, i, k, x[i, 0] + li * n0,
                                x[i, 1] + li * n1, x[i, 2] + li * n2, f0, f1, f2)
@@ -729,14 +821,14 @@ def check_finite(F, T, nown, counts):
 
 
 @njit
-def force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near, whist,
-               wa, F, T, prm, energy, record, rec, rec_w, counts):
+def force_step(x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j, nb_s, nb_r,
+               near, whist, wa, F, T, prm, energy, record, rec, rec_w, counts, shift):
     """All forces and torques of the owned particles (gravity, pairs, walls); the status in
     ``counts[C_STATUS]`` (NOT_FINITE names the particle in ``counts[C_PARTICLE]``)."""
-    pair_forces(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, F, T, prm,
-                energy, record, rec, counts)
-    wall_forces(x, v, w, radius, mass, nown, near, whist, wa, F, T, prm, energy, record, rec_w,
-                counts)
+    pair_forces(x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j, nb_s, nb_r,
+                F, T, prm, energy, record, rec, counts, shift)
+    wall_forces(x, v, w, radius, mass, inertia, nown, near, whist, wa, F, T, prm, energy, record,
+                rec_w, counts)
     check_finite(F, T, nown, counts)
 
 

@@ -35,7 +35,16 @@ def _after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
 
 
 @njit
-def _after_forces(rec, rec_w, counts, x, v, radius, mass, nown, prm, wa, cell, t, moving,
+def _images(x, v, w, nown, img_src, code, shift, cell, cell_moving):
+    """This rank's images from their particles (all its ghosts: it has no neighbours), and
+    their shifts in a deforming cell."""
+    KC.local_images(img_src, x, v, w, nown)
+    if cell_moving:
+        KC.image_shifts(code, shift, nown, cell)
+
+
+@njit
+def _after_forces(rec, rec_w, counts, x, v, shift, radius, mass, nown, prm, wa, cell, t, moving,
                   cell_moving, servo):
     """The walls' speeds and the cell's rates for the next step (at time ``t``), from this
     step's contacts."""
@@ -43,15 +52,16 @@ def _after_forces(rec, rec_w, counts, x, v, radius, mass, nown, prm, wa, cell, t
         K.wall_speeds(wa, t, prm[P_DT])
     if cell_moving:
         if servo:
-            KC.cell_sums(rec, counts[C_PAIRS], rec_w, counts[C_WALLS], x, radius, mass, nown, prm,
-                         cell)
+            KC.cell_sums(rec, counts[C_PAIRS], rec_w, counts[C_WALLS], x, shift, radius, mass, nown,
+                         prm, cell)
         KC.cell_rates(cell, wa.p, t, x, v, nown)
 
 
 @njit
 def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                  nb_s, near, whist, wa, F, T, x_ref, prm, energy, rec, rec_w, counts, record_last,
-                  step0, moving, cell, periodic, cell_moving, servo, img_src, img_code):
+                  nb_s, nb_r, near, whist, wa, F, T, x_ref, prm, energy, rec, rec_w, counts,
+                  record_last, step0, moving, cell, periodic, cell_moving, servo, img_src, code,
+                  shift):
     """Sphere steps. Returns the steps completed. Stops early with REBUILD (or a failure) in
     ``counts[2]``: that step has drifted positions and no forces yet."""
     dt = prm[P_DT]
@@ -67,13 +77,13 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
             counts[C_STATUS] = REBUILD
             return s
         if periodic:
-            KC.local_images(img_src, img_code, x, v, w, nown, cell)
+            _images(x, v, w, nown, img_src, code, shift, cell, cell_moving)
         want = (record_last and s == nsteps - 1) or servo
-        K.force_step(x, v, w, radius, mass, gravity, nown, proc, row_start, nb_j, nb_s, near,
-                     whist, wa, F, T, prm, energy, want, rec, rec_w, counts)
+        K.force_step(x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j, nb_s,
+                     nb_r, near, whist, wa, F, T, prm, energy, want, rec, rec_w, counts, shift)
         if counts[C_STATUS] != OK:
             return s
-        _after_forces(rec, rec_w, counts, x, v, radius, mass, nown, prm, wa, cell,
+        _after_forces(rec, rec_w, counts, x, v, shift, radius, mass, nown, prm, wa, cell,
                       (step0 + s + 1) * dt, moving, cell_moving, servo)
         K.kick(v, w, F, T, mass, inertia, nown, 0.5 * dt, alpha, energy)
     return nsteps
@@ -83,7 +93,7 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
 def advance_block_ellipsoids(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gravity,
                              nown, proc, row_start, nb_j, nb_s, near, whist, wa, F, T, x_ref, prm,
                              energy, rec, rec_w, counts, stats, record_last, step0, moving, cell,
-                             periodic, cell_moving, servo, img_src, img_code):
+                             periodic, cell_moving, servo, img_src, code, shift):
     """Ellipsoid steps (as :func:`advance_block`)."""
     dt = prm[P_DT]
     skin = prm[P_SKIN]
@@ -98,15 +108,15 @@ def advance_block_ellipsoids(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, i
             counts[C_STATUS] = REBUILD
             return s
         if periodic:
-            KC.local_images(img_src, img_code, x, v, w, nown, cell)
+            _images(x, v, w, nown, img_src, code, shift, cell, cell_moving)
             KC.copy_rows(img_src, nown, q, M)
         want = (record_last and s == nsteps - 1) or servo
         KE.force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start,
                       nb_j, nb_s, near, whist, wa, F, T, prm, energy, want, rec, rec_w, counts,
-                      stats)
+                      stats, shift)
         if counts[C_STATUS] != OK:
             return s
-        _after_forces(rec, rec_w, counts, x, v, radius, mass, nown, prm, wa, cell,
+        _after_forces(rec, rec_w, counts, x, v, shift, radius, mass, nown, prm, wa, cell,
                       (step0 + s + 1) * dt, moving, cell_moving, servo)
         KE.kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, alpha, energy)
     return nsteps

@@ -92,3 +92,71 @@ def contact(d, n0, n1, n2, v0, v1, v2, s0, s1, s2, rstar, estar, gstar, rt, msta
     e_el = 0.4 * fel * d + (e0 * e0 + e1 * e1 + e2 * e2) / (2.0 * kt)
     e_el = e_el if want_energy else 0.0
     return f0, f1, f2, s0, s1, s2, fn, e_damp, e_fric, e_el
+
+
+@inline_njit
+def rolling(n0, n1, n2, w0, w1, w2, m0, m1, m2, kn, fn, rr, ir, mur, etar, dt, want_energy):
+    """Rolling resistance of one contact: the elastic-plastic spring-dashpot of Ai, Chen, Rotter
+    and Ooi (2011, Powder Technology 206, "Assessment of rolling resistance models in discrete
+    element simulations", model C).
+
+    ``w`` is the relative angular velocity (w_i - w_j; w_i for a wall) and ``m`` the rolling
+    spring: the relative rotation (rad, a vector in the tangent plane) it holds, turned with the
+    plane as the normal turns. ``kn`` is the normal stiffness, ``fn`` the normal force, ``rr``
+    the rolling radius (R*), ``ir`` the pair's moment of inertia about the contact
+    (``1 / (1 / (I_i + m_i r_i^2) + 1 / (I_j + m_j r_j^2))``), ``mur`` the coefficient of
+    rolling resistance and ``etar`` the damping ratio. The spring's torque on i is ``-k_r m``
+    with ``k_r = 2.25 k_n mur^2 rr^2``, capped at ``mur rr fn`` (the spring then slips back to
+    the cap); a viscous torque ``-eta_r 2 sqrt(ir k_r) w_t`` acts while the spring is below the
+    cap. Twisting (the normal part of w) is not resisted. Returns
+    ``(t0, t1, t2, m0, m1, m2, e_damp, e_fric, e_el)``: the torque on i (j gets its negative),
+    the new spring and the energies of the step: a slip dissipates the spring energy the cut
+    takes, ``(|k_r m|^2 - cap^2) / (2 k_r)``."""
+    wn = w0 * n0 + w1 * n1 + w2 * n2
+    u0 = w0 - wn * n0
+    u1 = w1 - wn * n1
+    u2 = w2 - wn * n2
+    # the spring turned into the current tangent plane, with its length
+    mn = m0 * n0 + m1 * n1 + m2 * n2
+    old2 = m0 * m0 + m1 * m1 + m2 * m2
+    m0 -= mn * n0
+    m1 -= mn * n1
+    m2 -= mn * n2
+    new2 = m0 * m0 + m1 * m1 + m2 * m2
+    if new2 > 0.0:
+        scale = math.sqrt(old2 / new2)
+        m0 *= scale
+        m1 *= scale
+        m2 *= scale
+    m0 += u0 * dt
+    m1 += u1 * dt
+    m2 += u2 * dt
+    kr = 2.25 * kn * mur * mur * rr * rr
+    e0 = -kr * m0
+    e1 = -kr * m1
+    e2 = -kr * m2
+    cap = mur * rr * max(fn, 0.0)
+    mag = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+    e_damp = 0.0
+    e_fric = 0.0
+    t0 = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    if mag > cap:                      # full mobilisation: the spring slips to the cap, the
+        # energy it gives up dissipated (as a cap that falls with the normal force also takes)
+        e_fric = (mag * mag - cap * cap) / (2.0 * kr)
+        r = cap / mag
+        m0 *= r
+        m1 *= r
+        m2 *= r
+        e0 *= r
+        e1 *= r
+        e2 *= r
+    else:                              # elastic: the dashpot acts too
+        cr = etar * 2.0 * math.sqrt(ir * kr)
+        t0 = -cr * u0
+        t1 = -cr * u1
+        t2 = -cr * u2
+        e_damp = cr * (u0 * u0 + u1 * u1 + u2 * u2) * dt
+    e_el = 0.5 * kr * (m0 * m0 + m1 * m1 + m2 * m2) if want_energy else 0.0
+    return e0 + t0, e1 + t1, e2 + t2, m0, m1, m2, e_damp, e_fric, e_el
