@@ -13,6 +13,22 @@ from .._numba import inline_njit
 
 
 @inline_njit
+def in_plane(s0, s1, s2, n0, n1, n2):
+    """A spring vector turned into the plane normal to ``n``, with its length kept (branch
+    free, so that it vectorises in the contact law)."""
+    sn = s0 * n0 + s1 * n1 + s2 * n2
+    old2 = s0 * s0 + s1 * s1 + s2 * s2
+    s0 -= sn * n0
+    s1 -= sn * n1
+    s2 -= sn * n2
+    new2 = s0 * s0 + s1 * s1 + s2 * s2
+    rotated = new2 > 0.0
+    scale = math.sqrt(old2 / (new2 if rotated else 1.0))
+    scale = scale if rotated else 1.0
+    return s0 * scale, s1 * scale, s2 * scale
+
+
+@inline_njit
 def contact(d, n0, n1, n2, v0, v1, v2, s0, s1, s2, rstar, estar, gstar, rt, mstar, mu, xi,
             xit, dt, limit, want_energy):
     """One Hertz–Mindlin contact.
@@ -37,18 +53,10 @@ def contact(d, n0, n1, n2, v0, v1, v2, s0, s1, s2, rstar, estar, gstar, rt, msta
     t1 = v1 - vn_rel * n1
     t2 = v2 - vn_rel * n2
     # keep the spring in the current tangent plane, with its length
-    sn = s0 * n0 + s1 * n1 + s2 * n2
-    old2 = s0 * s0 + s1 * s1 + s2 * s2
-    s0 -= sn * n0
-    s1 -= sn * n1
-    s2 -= sn * n2
-    new2 = s0 * s0 + s1 * s1 + s2 * s2
-    rotated = new2 > 0.0
-    scale = math.sqrt(old2 / (new2 if rotated else 1.0))
-    scale = scale if rotated else 1.0
-    s0 = s0 * scale + t0 * dt
-    s1 = s1 * scale + t1 * dt
-    s2 = s2 * scale + t2 * dt
+    s0, s1, s2 = in_plane(s0, s1, s2, n0, n1, n2)
+    s0 = s0 + t0 * dt
+    s1 = s1 + t1 * dt
+    s2 = s2 + t2 * dt
     kt = 8.0 * gstar * sq
     ct = xit * mk * rt                         # xi_t 2 sqrt(m* k_t)
     e0 = kt * s0
@@ -117,17 +125,7 @@ def rolling(n0, n1, n2, w0, w1, w2, m0, m1, m2, kn, fn, rr, ir, mur, etar, dt, w
     u1 = w1 - wn * n1
     u2 = w2 - wn * n2
     # the spring turned into the current tangent plane, with its length
-    mn = m0 * n0 + m1 * n1 + m2 * n2
-    old2 = m0 * m0 + m1 * m1 + m2 * m2
-    m0 -= mn * n0
-    m1 -= mn * n1
-    m2 -= mn * n2
-    new2 = m0 * m0 + m1 * m1 + m2 * m2
-    if new2 > 0.0:
-        scale = math.sqrt(old2 / new2)
-        m0 *= scale
-        m1 *= scale
-        m2 *= scale
+    m0, m1, m2 = in_plane(m0, m1, m2, n0, n1, n2)
     m0 += u0 * dt
     m1 += u1 * dt
     m2 += u2 * dt
