@@ -1,5 +1,3 @@
-import sys
+from stressgrid.cli import console
 
-from stressgrid.cli import main
-
-sys.exit(main())
+console()

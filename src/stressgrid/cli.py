@@ -1036,5 +1036,29 @@ def _closed_pipe():
     return 0
 
 
+def console():
+    """The ``stressgrid`` command: :func:`main`, then out at once with its exit code.
+
+    The readers parse text with pyarrow on every thread, and at interpreter exit a pool thread
+    still alive can make the C++ runtime abort (``terminate called without an active
+    exception``, exit -6) after the work, or the one-line error, is done: an upstream pyarrow
+    shutdown race. The output streams are flushed, MPI (if started) finalised, and the process
+    leaves without the interpreter's teardown. Every file is already closed: outputs are
+    written inside ``atomic_output``."""
+    import os
+
+    code = main()
+    code = 0 if code is None else code if isinstance(code, int) else 1
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (BrokenPipeError, ValueError):
+            pass
+    mpi = sys.modules.get("mpi4py.MPI")
+    if mpi is not None and mpi.Is_initialized() and not mpi.Is_finalized():
+        mpi.Finalize()
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()
