@@ -45,6 +45,7 @@ from . import writers
 from .errors import RunError, on_all_ranks
 from .kernels import cell as KC
 from .kernels import spheres as K
+from .kernels import stepping as KS
 from .materials import Material, pack_params, rayleigh_time
 from .neighbours import PairList, TooManyCells
 from .runner import Runner, RunResult
@@ -320,7 +321,7 @@ class Simulation:
             if cell.servo:
                 KC.cell_sums(pl.rec, int(self.counts[K.C_PAIRS]), pl.rec_w,
                              int(self.counts[K.C_WALLS]), st.x, st.shift, st.radius, st.mass,
-                             st.nown, self.prm, cell.arrays)
+                             st.nown, self.prm, cell.arrays.sums)
                 if self.size > 1:
                     self.dom.allreduce_sum(cell.arrays.sums)
             KC.cell_rates(cell.arrays, self.walls.p, self.step * self.prm[K.P_DT], st.x, st.v,
@@ -387,11 +388,9 @@ class Simulation:
         (collective)."""
         cell, st, pl = self.cell, self.state, self.pairs
         ca = cell.arrays
-        kept = ca.sums.copy()
+        sums = np.zeros_like(ca.sums)        # the servo's own sums are left as they are
         KC.cell_sums(pl.rec, int(self.counts[K.C_PAIRS]), pl.rec_w, int(self.counts[K.C_WALLS]),
-                     st.x, st.shift, st.radius, st.mass, st.nown, self.prm, ca)
-        sums = ca.sums.copy()
-        ca.sums[:] = kept
+                     st.x, st.shift, st.radius, st.mass, st.nown, self.prm, sums)
         self.dom.allreduce_sum(sums)
         vol = float(KC.box_volume(self.walls.p))
         t = self.step * self.prm[K.P_DT]
@@ -435,7 +434,6 @@ class Simulation:
         model = self.model
         left = int(nsteps)
         dt = self.prm[K.P_DT]
-        half2 = 0.25 * self.prm[K.P_SKIN] ** 2
         rb = self.dom.rebalance_every if self.dom.adaptive else 0
         pending = (K.OK, -1)
         while left > 0:
@@ -457,18 +455,13 @@ class Simulation:
                                             int(self.counts[K.C_PARTICLE]))
             else:
                 t0 = time.perf_counter()
-                h2, far = half2, False
-                if self.cell.moving:        # the same on every rank
-                    travel = KC.deform(self.cell.arrays, self.walls.p, dt)
-                    h = 0.5 * (self.prm[K.P_SKIN] - travel)
-                    h2, far = (h * h, False) if h > 0.0 else (-1.0, True)
-                if model.kick_drift(self, 0.5 * dt, dt, h2):
-                    far = True
-                if self.walls.moving and K.move_walls(self.walls.arrays, dt) > 0.5 * \
-                        self.prm[K.P_SKIN]:
-                    far = True                  # the same on every rank
-                if self.cell.periodic and KC.wrap(self.state.x, self.state.v, self.state.nown,
-                                                  self.cell.arrays):
+                # the cell's and walls' steps as the one-rank loop takes them (the same on
+                # every rank), around the drift
+                st, cell, wa, skin = self.state, self.cell, self.walls.arrays, self.prm[K.P_SKIN]
+                h2 = KS.before_drift(cell.arrays, wa, dt, skin, cell.moving)
+                far = model.kick_drift(self, 0.5 * dt, dt, h2) or h2 < 0.0
+                if KS.after_drift(st.x, st.v, st.nown, wa, cell.arrays, dt, skin,
+                                  self.walls.moving, cell.periodic):
                     far = True
                 self.step += 1
                 left -= 1

@@ -308,7 +308,7 @@ class Walls:
                              f"(walls {[n for n, on in zip(self.names, self.on) if on]})")
         k = self.names.index(motion.name)
         wa.speed[k] = _load_motion(wa, k, motion, "velocity", motion.max_speed, t,
-                                   f"walls: {motion.name!r}")
+                                   f"walls: {motion.name!r}", wa.speed[k])
         self.moving = bool((wa.mode != K.FIXED).any())
 
     def box(self):
@@ -347,11 +347,11 @@ class Walls:
         return None
 
 
-def _load_motion(arrays, k, motion, prescribed, limit, t, what):
+def _load_motion(arrays, k, motion, prescribed, limit, t, what, now):
     """Entry ``k`` of a wall's or the cell's motion arrays (``mode``, the table ``tt tv tn``,
     ``gain``, ``vmax``) from a motion of mode "fixed", ``prescribed`` (its table gives the
     speed or rate) or "stress" (a servo, within ``limit``). Returns the speed or rate at time
-    ``t`` of a prescribed motion, 0 when fixed, and the current one of a servo."""
+    ``t`` of a prescribed motion, 0 when fixed, and ``now`` (the current one) for a servo."""
     if motion.mode == "fixed":
         arrays.mode[k] = K.FIXED
         return 0.0
@@ -365,7 +365,7 @@ def _load_motion(arrays, k, motion, prescribed, limit, t, what):
     arrays.gain[k], arrays.vmax[k] = motion.gain, limit
     if motion.mode == prescribed:
         return K.table_value(t, arrays.tt[k], arrays.tv[k], arrays.tn[k])
-    return arrays.speed[k] if hasattr(arrays, "speed") else arrays.rate[k]
+    return now
 
 
 def _radial(x, centre):
@@ -401,7 +401,7 @@ class PeriodicCell:
             raise ValueError(f"cell: the cell is not periodic along {motion.axis}")
         old = c.rate[a]
         c.rate[a] = _load_motion(c, a, motion, "rate", motion.max_rate, t,
-                                 f"cell: {motion.axis}")
+                                 f"cell: {motion.axis}", old)
         if state is not None and c.rate[a] != old:
             n = state.nown
             state.v[:n, a] += (c.rate[a] - old) * (state.x[:n, a] - (c.lo[a] + 0.5 * c.length[a]))

@@ -130,14 +130,13 @@ def box_volume(wa_p):
 
 
 @njit
-def cell_sums(rec, npair, rec_w, nwall, x, shift, radius, mass, nown, prm, cell):
+def cell_sums(rec, npair, rec_w, nwall, x, shift, radius, mass, nown, prm, s):
     """This step's sums of the recorded contacts whose first particle is owned (each contact
     once over the ranks): per axis, ``sum f_a l_a`` (the branch ``l`` from the first particle to
     the second, or to the wall contact point) and the stress-times-volume that one step at unit
     strain rate adds: ``sum (k_n dt + c_n) n_a^2 l_a^2`` over pairs, with the Hertz stiffness
     ``k_n`` of the pair's normal force (from its bounding radii: exact for spheres) and
-    ``c_n = 2 xi sqrt(m* k_n)``."""
-    s = cell.sums
+    ``c_n = 2 xi sqrt(m* k_n)``; into ``s`` (3, 2: CELL_VIRIAL, CELL_STIFF per axis)."""
     s[:, :] = 0.0
     dt = prm[P_DT]
     estar = prm[P_ESTAR]

@@ -1,7 +1,8 @@
 """The compiled step loops of a rank without neighbours (one rank), for spheres and ellipsoids:
 velocity-Verlet steps between list rebuilds, with the moving walls and, in a periodic run, the
 cell (its deformation, the particles wrapped into it, its images, its servo) in the order the
-several-rank path of ``refdem.simulation`` runs them step by step."""
+several-rank path of ``refdem.simulation`` runs them step by step (it calls
+:func:`before_drift` and :func:`after_drift` itself, so both paths compute them alike)."""
 
 from .._numba import njit
 from . import cell as KC
@@ -11,7 +12,7 @@ from .spheres import C_PAIRS, C_STATUS, C_WALLS, OK, P_DT, P_LOCAL, P_SKIN, REBU
 
 
 @njit
-def _before_drift(cell, wa, dt, skin, cell_moving):
+def before_drift(cell, wa, dt, skin, cell_moving):
     """A deforming cell's step (before the drift): the square of the displacement that calls
     for a rebuild now (half the skin less the cell's change since the last build), or -1 when
     the cell itself calls for one."""
@@ -23,7 +24,7 @@ def _before_drift(cell, wa, dt, skin, cell_moving):
 
 
 @njit
-def _after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
+def after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
     """The walls' step and the particles wrapped into the cell: True when either calls for a
     rebuild."""
     far = False
@@ -53,7 +54,7 @@ def _after_forces(rec, rec_w, counts, x, v, shift, radius, mass, nown, prm, wa, 
     if cell_moving:
         if servo:
             KC.cell_sums(rec, counts[C_PAIRS], rec_w, counts[C_WALLS], x, shift, radius, mass, nown,
-                         prm, cell)
+                         prm, cell.sums)
         KC.cell_rates(cell, wa.p, t, x, v, nown)
 
 
@@ -68,12 +69,12 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
     skin = prm[P_SKIN]
     alpha = prm[P_LOCAL]
     for s in range(nsteps):
-        half2 = _before_drift(cell, wa, dt, skin, cell_moving)
+        half2 = before_drift(cell, wa, dt, skin, cell_moving)
         far = half2 < 0.0
         if K.kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, alpha,
                         energy):
             far = True
-        if _after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic) or far:
+        if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic) or far:
             counts[C_STATUS] = REBUILD
             return s
         if periodic:
@@ -99,12 +100,12 @@ def advance_block_ellipsoids(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, i
     skin = prm[P_SKIN]
     alpha = prm[P_LOCAL]
     for s in range(nsteps):
-        half2 = _before_drift(cell, wa, dt, skin, cell_moving)
+        half2 = before_drift(cell, wa, dt, skin, cell_moving)
         far = half2 < 0.0
         if KE.kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref,
                          half2, alpha, energy):
             far = True
-        if _after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic) or far:
+        if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic) or far:
             counts[C_STATUS] = REBUILD
             return s
         if periodic:
