@@ -6,6 +6,7 @@ grid-resolution sweeps.
 """
 
 from . import examples
+from .coarse import CGField, CGMesh, CGSums, cg_sums, coarse_grain, coarse_grain_frames
 from .compute import (compare, default_region, grid_stress, kinetic_stress, particle_stress,
                       series, stress, sweep)
 from .diagnostics import self_checks
@@ -31,5 +32,6 @@ __all__ = [
     "asymmetry", "principal", "mean_stress", "deviatoric_stress", "k0", "symmetric", "skew",
     "kinematics", "self_checks", "particle_stress", "default_region", "examples", "InputError", "ReadError",
     "StressgridError", "UnknownFormatError", "ArgumentTypeError", "infer_walls", "box_planes", "read", "open", "write", "FrameWriter", "formats", "register_reader", "__version__",
-    "threads", "set_threads", "get_threads", "FrameStream", "min_image", "quaternion_to_matrix",
+    "threads", "set_threads", "coarse_grain", "coarse_grain_frames", "cg_sums", "CGField",
+    "CGMesh", "CGSums", "get_threads", "FrameStream", "min_image", "quaternion_to_matrix",
 ]
