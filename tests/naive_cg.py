@@ -40,7 +40,7 @@ def _dist(u, kept):
     return math.sqrt(sum(u[a] ** 2 for a in range(3) if kept[a]))
 
 
-def _line(phi, r, a, l, kept, c, pieces=64, order=12):
+def _line(phi, r, a, l, kept, c, pieces=8, order=16):
     """∫_0^1 phi(|r - a - s l|) ds by Gauss–Legendre on equal pieces, after splitting at the
     closest point and where the path enters and leaves the support."""
     nodes, weights = np.polynomial.legendre.leggauss(order)

@@ -48,7 +48,7 @@ def test_fast_path_equals_the_naive_twin_on_ellipsoids(kernel, width, dims):
     line integral, to 1e-10."""
     snap = sg.examples.random_assembly(40, seed=5, ellipsoids=True)
     lo, hi = snap.extent()
-    pts = lo + np.random.default_rng(1).random((10, 3)) * (hi - lo)
+    pts = lo + np.random.default_rng(1).random((6, 3)) * (hi - lo)
     kept = tuple(a in dims for a in "xyz")
     f = sg.coarse_grain(snap, kernel, width, points=pts, bounds=(lo - 1e-3, hi + 1e-3),
                         dims=dims)

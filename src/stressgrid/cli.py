@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 import stressgrid as sg
+from stressgrid.coarse import DIMS, KERNELS, _bounds_of
 from stressgrid.field import COMPONENTS
 from stressgrid.output import write_csv
 
@@ -602,6 +603,84 @@ def cmd_series(args):
         print(f"wrote {len(table['frame'].unique())} frames into {movie}/", file=sys.stderr)
 
 
+def _cg_mesh(text):
+    try:
+        vals = [int(v) for v in text.lower().split("x")]
+    except ValueError:
+        raise UsageError(f"--mesh: got {text!r}, expected N or NxM or NxMxK (points along the "
+                         f"kept axes)") from None
+    return vals[0] if len(vals) == 1 else tuple(vals)
+
+
+def cmd_cg(args):
+    from stressgrid.output import Progress, check_target
+    from stressgrid.output.cg import plot_cg, write_cg
+
+    out, plot, pvd = _targets(args, ("-o", args.output, (".vti", ".csv", ".parquet")),
+                              ("--plot", args.plot, (".png",)), ("--pvd", args.pvd, (".pvd",)))
+    if args.time_width is not None and args.at is None:
+        raise UsageError("--time-width: needs --at T (the time the field is smoothed about)")
+    if args.pvd and (args.average or args.time_width is not None):
+        raise UsageError("--pvd: one field per frame; not with --average or --time-width")
+    kw = dict(mesh=_cg_mesh(args.mesh), bounds=_bounds(args.bounds), dims=args.dims,
+              cutoff=args.cutoff)
+    averaged = args.average or args.time_width is not None
+    with _open_input(args) as reader:
+        if args.frames is None:
+            k = _frame_index(reader, args.frame) % len(reader)
+            chosen, frames = [k], [reader[k]]
+        else:
+            chosen = list(range(len(reader))[args.frames])
+            if not chosen:
+                raise UsageError(f"--frames: selects no frame of the {len(reader)}")
+            frames = reader[args.frames]
+        if len(chosen) > 1 and not (averaged or pvd):
+            raise UsageError(f"--frames: {len(chosen)} frames need --average, --time-width or "
+                             f"--pvd (one field per frame)")
+        if averaged or len(chosen) == 1 and pvd is None:
+            field = sg.coarse_grain_frames(
+                frames, args.kernel, args.width, progress=True,
+                time_kernel=args.time_kernel if args.time_width is not None else None,
+                time_width=args.time_width, at=args.at, **kw)
+        else:
+            from stressgrid.output.vtk import write_pvd
+
+            vti_dir = pvd.with_suffix("")
+            vti_dir.mkdir(parents=True, exist_ok=True)
+            names = [vti_dir / f"{vti_dir.name}_{k:06d}.vti" for k in chosen]
+            for name in names:
+                check_target(name, args.force)
+            entries = []
+            bounds = kw.pop("bounds")
+            with Progress(len(chosen), "frames", "cg ") as bar:
+                for k, name, snap in zip(chosen, names, frames):
+                    if bounds is None:
+                        bounds = _bounds_of(snap, None)
+                    field = sg.coarse_grain(snap, args.kernel, args.width, bounds=bounds, **kw)
+                    write_cg(field, name, args.force)
+                    t = snap.meta.get("time")
+                    entries.append((t if t is not None else (snap.meta.get("step") or k), name))
+                    bar.update()
+            write_pvd(entries, pvd, overwrite=args.force)
+            print(f"wrote {pvd} ({len(entries)} frames in {vti_dir}/)", file=sys.stderr)
+    if out is not None:
+        write_cg(field, out, args.force)
+        print(f"wrote {out}", file=sys.stderr)
+    if plot is not None:
+        plot_cg(field, plot, quantity=args.quantity, slice_=args.slice, overwrite=args.force)
+        print(f"wrote {plot}", file=sys.stderr)
+    rho = field.density
+    szz = field.stress[..., 2, 2]
+    what = (f"{len(chosen)} frames averaged" if averaged and len(chosen) > 1 else
+            f"the last of {len(chosen)} frames" if len(chosen) > 1 else f"frame {chosen[0]}")
+    print(f"{field.kernel} kernel, width {field.width:.4g} m (cutoff {field.cutoff:.4g} m), "
+          f"dims {field.dims}, mesh {'x'.join(map(str, field.shape))} over "
+          f"{field.mesh.lo.round(6).tolist()} .. {field.mesh.hi.round(6).tolist()} m, {what}")
+    print(f"density up to {rho.max():.4g} kg/m^3, solid fraction up to "
+          f"{field.solid_fraction.max():.3g}; sigma_zz from {szz.min():.4g} to {szz.max():.4g} "
+          f"Pa (tension positive)")
+
+
 def _mpi_world():
     """MPI_COMM_WORLD when launched by mpiexec with several ranks (MPICH, Open MPI), else None
     (mpi4py is imported only then)."""
@@ -916,6 +995,48 @@ def build_parser():
                    help="frames computed by N processes of this machine (under mpiexec the "
                         "frames are spread over the ranks instead); the table is the same")
     p.set_defaults(func=cmd_series)
+
+    p = sub.add_parser("cg", help="continuum fields by coarse-graining (density, velocity, "
+                                  "stress, wall traction, fabric) on a mesh or a profile")
+    _input_args(p)
+    p.add_argument("--kernel", default="lucy", choices=KERNELS,
+                   help="the kernel (default lucy)")
+    p.add_argument("--width", type=_positive_volume, metavar="W",
+                   help="lucy, heaviside: the kernel's radius; gaussian: its standard "
+                        "deviation [m] (default: a particle diameter)")
+    p.add_argument("--cutoff", type=_positive_volume, metavar="C",
+                   help="gaussian only: where it is cut (default 3 widths) [m]")
+    p.add_argument("--mesh", required=True,
+                   help="points along the kept axes: N, NxM or NxMxK (cell centres of --bounds)")
+    p.add_argument("--dims", default="xyz", choices=DIMS,
+                   help="the axes the fields vary along; the others are averaged over the "
+                        "bounds (z: a depth profile; xz: a vertical section; 0: one average)")
+    p.add_argument("--bounds", help="x0,y0,z0,x1,y1,z1 (default: the domain, or the particles' "
+                                    "extent)")
+    p.add_argument("--frame", type=int, default=-1,
+                   help="which frame (0 the first, -1 the last: the default)")
+    p.add_argument("--frames", type=_frame_range, metavar="START:STOP[:STEP]",
+                   help="several frames, as a Python slice; with --average, --time-width or "
+                        "--pvd")
+    p.add_argument("--average", action="store_true",
+                   help="one field averaged over the --frames (each frame the same weight)")
+    p.add_argument("--time-width", dest="time_width", type=_positive_volume, metavar="TAU",
+                   help="smooth in time with --time-kernel of this width [s] about --at")
+    p.add_argument("--time-kernel", dest="time_kernel", default="lucy",
+                   choices=KERNELS, help="the temporal kernel (default lucy)")
+    p.add_argument("--at", type=_finite_float, metavar="T",
+                   help="the time the --time-width smoothing is centred on [s]")
+    p.add_argument("-o", "--output", help="out.vti (mesh points), out.csv or out.parquet (one "
+                                          "row per point)")
+    p.add_argument("--pvd", help="fields.pvd: one fields/fields_K.vti per frame of --frames")
+    p.add_argument("--plot", help="a figure (.png): a profile along one kept axis, or a map "
+                                  "(a slice of a 3-D mesh)")
+    p.add_argument("--quantity", default="s_zz",
+                   help="what --plot draws: density, solid_fraction, number_density, "
+                        "coordination, or s_/c_/k_ plus a component (total, contact, kinetic "
+                        "stress; default s_zz)")
+    p.add_argument("--slice", help="--plot of a 3-D mesh: AXIS=VALUE or AXIS (the middle)")
+    p.set_defaults(func=cmd_cg)
 
     p = sub.add_parser("info", help="what was read, and the self-checks")
     _input_args(p)

@@ -420,6 +420,15 @@ def coarse_grain(snap, kernel="lucy", width=None, *, mesh=None, points=None, bou
     >>> f.density.shape
     (1, 1, 8)
     """
+    return CGField(cg_frame(snap, kernel, width, mesh=mesh, points=points, bounds=bounds,
+                            dims=dims, cutoff=cutoff, owned=owned, derivatives=derivatives,
+                            kinematics=kinematics, comm=comm))
+
+
+def cg_frame(snap, kernel="lucy", width=None, *, mesh=None, points=None, bounds=None,
+             dims="xyz", cutoff=None, owned=None, derivatives=False, kinematics="auto",
+             comm=None) -> CGSums:
+    """The :class:`CGSums` of :func:`coarse_grain` (same arguments)."""
     from .compute import _check_snapshot
 
     base = _check_snapshot(snap)
@@ -434,52 +443,56 @@ def coarse_grain(snap, kernel="lucy", width=None, *, mesh=None, points=None, bou
         from mpi4py import MPI
 
         comm.Allreduce(MPI.IN_PLACE, sums.buffer, op=MPI.SUM)
-    return CGField(sums)
-
-
-def _time_weights(times, kernel, width, at):
-    times = np.asarray(times, float)
-    if kernel is None:
-        return np.full(len(times), 1.0 / len(times))
-    if not np.all(np.isfinite(times)):
-        raise InputError("time_kernel: every frame needs a time (the data has frames "
-                         "without one)")
-    ker = _Kernel(kernel, width, None, 1)
-    t0 = float(np.mean(times) if at is None else at)
-    w = np.array([K.phi(ker.kind, (t - t0) ** 2, ker.cutoff, ker.sd, ker.A) for t in times])
-    if w.sum() <= 0:
-        raise InputError(f"time_width: no frame is within {ker.cutoff:g} s of t = {t0:g} s")
-    return w / w.sum()
+    return sums
 
 
 def coarse_grain_frames(frames, kernel="lucy", width=None, *, time_kernel=None,
-                        time_width=None, at=None, progress=False, **kwargs):
-    """One field averaged over several frames (an iterable of Snapshots, e.g. a reader).
+                        time_width=None, at=None, bounds=None, progress=False, **kwargs):
+    """One field averaged over several frames (any iterable of Snapshots, e.g. a reader's
+    frames, read one at a time).
 
     Without ``time_kernel`` every frame has the same weight (MercuryCG's time average). With
-    ``time_kernel`` ("lucy", "gaussian" or "heaviside") and ``time_width`` (s), frame ``k``
-    weighs ``phi_t(t_k - at)`` normalised to sum 1 (a field smoothed in time about ``at``,
-    default the mean time). The fields are made from the averaged sums: ``V = <p> / <rho>``,
-    and the kinetic stress is about that velocity.
+    ``time_kernel`` ("lucy", "gaussian" or "heaviside"), ``time_width`` (s) and ``at`` (s),
+    frame ``k`` weighs ``phi_t(t_k - at)``, normalised to sum 1: a field smoothed in time about
+    ``at``. The fields are made from the averaged sums (``V = <p> / <rho>``, and the kinetic
+    stress is about that velocity). ``bounds`` default to the first frame's.
     """
     from ._progress import Progress
 
-    frames = list(frames)
-    if not frames:
-        raise InputError("frames: got none, expected at least one snapshot")
-    if time_kernel is not None and time_width is None:
-        raise InputError("time_width: needed with time_kernel (in s)")
-    times = [f.meta.get("time") for f in frames]
-    times = [np.nan if t is None else float(t) for t in times]
-    wts = _time_weights(times, time_kernel, time_width, at)
+    tker = None
+    if time_kernel is not None:
+        if time_width is None or at is None:
+            raise InputError("time_kernel: needs time_width (s) and at (the time, s, the "
+                             "field is smoothed about)")
+        tker = _Kernel(time_kernel, time_width, None, 1)
+        at = float(at)
     total = None
-    with Progress(len(frames), "frames", enabled=progress) as bar:
-        for w, snap in zip(wts, frames):
+    wsum = 0.0
+    try:
+        count = len(frames)
+    except TypeError:
+        count = 0
+    with Progress(count, "frames", "cg ", enabled=progress) as bar:
+        for snap in frames:
+            if tker is None:
+                w = 1.0
+            else:
+                t = snap.meta.get("time")
+                if t is None:
+                    raise InputError("time_kernel: a frame has no time (the data gives "
+                                     "none; average without a time kernel)")
+                w = K.phi(tker.kind, (float(t) - at) ** 2, tker.cutoff, tker.sd, tker.A)
+            if bounds is None:
+                bounds = _bounds_of(snap, None)
             if w > 0:
-                part = coarse_grain(snap, kernel, width, **kwargs).sums.scaled(w)
+                part = cg_frame(snap, kernel, width, bounds=bounds, **kwargs).scaled(w)
                 total = part if total is None else total + part
+                wsum += w
             bar.update()
-    return CGField(total)
+    if total is None:
+        raise InputError("frames: no frame to average" if tker is None else
+                         f"time_width: no frame is within {tker.cutoff:g} s of t = {at:g} s")
+    return CGField(total.scaled(1.0 / wsum))
 
 
 class CGField:
