@@ -344,3 +344,72 @@ def test_settled_liggghts_bed_depth_profile_carries_its_weight():
     overburden = np.cumsum((body * h)[::-1])[::-1] - 0.5 * body * h
     assert np.abs(szz - overburden)[inside].max() <= 5e-2 * floor
     assert np.abs(szz - overburden)[inside].max() > 10 * np.abs(szz - above)[inside].max()
+
+
+def test_cli_writes_a_profile_a_field_and_a_series(tmp_path):
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    d = ROOT / "data" / "liggghts_bed"
+    base = [sys.executable, "-m", "stressgrid", "cg", str(d / "bed.atoms.dump"),
+            str(d / "bed.pairs.dump"), str(d / "bed.walls.dump"), "--format", "liggghts",
+            "--script", str(d / "in.bed"), "--width", "0.003"]
+    r = subprocess.run(base + ["--mesh", "60", "--dims", "z", "--bounds",
+                               "0,0,-0.001,0.021,0.021,0.04", "-o", str(tmp_path / "p.csv"),
+                               "--plot", str(tmp_path / "p.png")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    table = pd.read_csv(tmp_path / "p.csv")
+    snap = sg.read(d / "bed.atoms.dump", format="liggghts", contacts=d / "bed.pairs.dump",
+                   walls=d / "bed.walls.dump", input=d / "in.bed")
+    ref = sg.coarse_grain(snap, "lucy", 0.003, mesh=60, dims="z",
+                          bounds=((0, 0, -0.001), (0.021, 0.021, 0.04)))
+    np.testing.assert_allclose(table["szz"], ref.stress[0, 0, :, 2, 2], rtol=1e-12, atol=1e-9)
+    assert (tmp_path / "p.png").stat().st_size > 10_000
+    r = subprocess.run(base + ["--mesh", "6x6x8", "-o", str(tmp_path / "f.vti")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    import pyvista as pv
+
+    img = pv.read(tmp_path / "f.vti")
+    assert img.n_points == 6 * 6 * 8 and "stress" in img.point_data
+    # bad input: one line, non-zero exit, nothing written
+    for bad, msg in ((["--mesh", "6x6"], "mesh"), (["--mesh", "8", "--dims", "z",
+                                                       "--kernel", "heaviside", "--cutoff",
+                                                       "0.01"], "cutoff"),
+                     (["--mesh", "8", "--dims", "z", "--frames", "0:1", "--time-width", "1"],
+                      "--at")):
+        r = subprocess.run(base + bad + ["-o", str(tmp_path / "bad.csv")], capture_output=True,
+                           text=True)
+        assert r.returncode != 0 and msg in r.stderr and "Traceback" not in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+        assert not (tmp_path / "bad.csv").exists()
+
+
+def test_time_average_of_frames_weights_them():
+    def at_time(seed, t):
+        s = sg.examples.random_assembly(80, seed=seed)
+        return sg.Snapshot(s.particles, s.contacts, s.wall_contacts, gravity=s.gravity,
+                           walls=True, time=t)
+
+    a, b = at_time(1, 0.0), at_time(2, 1.0)
+    lo, hi = a.extent()
+    kw = dict(mesh=(4, 4, 4), bounds=(lo, hi))
+    fa, fb = (sg.coarse_grain(s, "lucy", 1e-3, **kw) for s in (a, b))
+    avg = sg.coarse_grain_frames([a, b], "lucy", 1e-3, **kw)
+    np.testing.assert_allclose(avg.density, 0.5 * (fa.density + fb.density), rtol=1e-13)
+    np.testing.assert_allclose(avg.contact_stress, 0.5 * (fa.contact_stress + fb.contact_stress),
+                               rtol=1e-12, atol=1e-12 * np.abs(fa.contact_stress).max())
+    # the velocity of the average is <p>/<rho>, not the mean of the velocities
+    mass = (fa.density + fb.density) > 0
+    assert mass.sum() > 10
+    np.testing.assert_allclose(avg.velocity[mass], ((fa.momentum + fb.momentum)
+                               / (fa.density + fb.density)[..., None])[mass], rtol=1e-12)
+    # a time kernel about t = 0.2 s of width 1 s weighs frame a by Lucy(0.2), b by Lucy(0.8)
+    sm = sg.coarse_grain_frames([a, b], "lucy", 1e-3, time_kernel="lucy", time_width=1.0,
+                                at=0.2, **kw)
+    wa, wb = sg.coarse.kernel_value("lucy", 1.0, [0.2, 0.8], dims="x")
+    ref = (wa * fa.density + wb * fb.density) / (wa + wb)
+    np.testing.assert_allclose(sm.density, ref, rtol=1e-12)

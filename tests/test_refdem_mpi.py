@@ -50,6 +50,8 @@ checkpoint_every = {checkpoint}
 [grid]
 shape = [3, 2, 2]
 formula = "bagi"
+kernel = "lucy"
+width = 0.004
 
 [parallel]
 rebalance_every = 500
@@ -156,6 +158,17 @@ def test_in_run_stress_equals_stressgrid_on_the_gathered_snapshot(agitated):
             np.testing.assert_allclose(got[c].to_numpy(), ref[c].to_numpy(), rtol=1e-9,
                                        atol=1e-12 * scale)
         assert (runs[p] / "grid_stress.vti").exists()
+        # coarse-graining in the run: each rank's half of its cross-block contacts
+        cg = sg.coarse_grain(snap, "lucy", 0.004, mesh=(3, 2, 2), bounds=snap.extent())
+        got = pd.read_csv(runs[p] / "cg.csv")
+        got = got[got["step"] == 5000]
+        ref = cg.profile()
+        for c in ("density", "sxx", "szz", "sxz", "szx", "cyy", "coordination"):
+            scale = np.abs(ref[c]).max()
+            assert scale > 0
+            np.testing.assert_allclose(got[c].to_numpy(), ref[c].to_numpy(), rtol=1e-9,
+                                       atol=1e-12 * scale)
+        assert (runs[p] / "cg.vti").exists()
 
 
 def test_restart_with_another_rank_count_equals_the_uninterrupted_run(agitated, tmp_path):
@@ -324,6 +337,14 @@ def test_periodic_cells_are_bitwise_independent_of_the_rank_count(tmp_path):
     got = pd.read_csv(tmp_path / "p3" / "grid_stress.csv")
     got = got[got["step"] == 2000]
     for c in ("s_xx", "s_zz", "s_xz", "s_zx", "count"):
+        scale = np.abs(expect[c]).max()
+        np.testing.assert_allclose(got[c].to_numpy(), expect[c].to_numpy(), rtol=1e-9,
+                                   atol=1e-12 * scale)
+    # coarse-graining in the run wraps its kernel across the periodic faces
+    expect = sg.coarse_grain(ref, "lucy", 0.004, mesh=(3, 2, 2)).profile()
+    got = pd.read_csv(tmp_path / "p3" / "cg.csv")
+    got = got[got["step"] == 2000]
+    for c in ("density", "sxx", "szz", "sxz", "coordination"):
         scale = np.abs(expect[c]).max()
         np.testing.assert_allclose(got[c].to_numpy(), expect[c].to_numpy(), rtol=1e-9,
                                    atol=1e-12 * scale)

@@ -103,6 +103,9 @@ class GridConfig:
     shape: tuple = (1, 1, 1)
     bounds: str = "particles"   # or "container"
     formula: str = "bagi"
+    kernel: str | None = None   # coarse-graining as well: "lucy", "gaussian" or "heaviside"
+    width: float | None = None  # its width (m); default a particle diameter
+    dims: str = "xyz"           # the axes the coarse-grained fields vary along
 
 
 @dataclass(frozen=True)
@@ -591,8 +594,22 @@ def from_dict(data: dict, source="<dict>") -> Case:
                       bounds=g.take("bounds", str,
                                     check=lambda v: v in ("particles", "container"),
                                     what="'particles' or 'container'"),
-                      formula=_formula(src, g.take("formula", str)))
+                      formula=_formula(src, g.take("formula", str)),
+                      kernel=g.take("kernel", str, default=None,
+                                    check=lambda v: v in ("lucy", "gaussian", "heaviside"),
+                                    what="'lucy', 'gaussian' or 'heaviside'"),
+                      width=g.take("width", float, default=None, check=pos, what="> 0 (m)"),
+                      dims=g.take("dims", str,
+                                  check=lambda v: v in ("xyz", "xy", "xz", "yz", "x", "y", "z",
+                                                        "0"),
+                                  what="one of xyz, xy, xz, yz, x, y, z, 0"))
     g.done()
+    if grid.width is not None and grid.kernel is None:
+        _err(src, "grid.width", "is given without [grid] kernel (coarse-graining's width)")
+    if grid.kernel is not None and any(
+            grid.shape[a] != 1 for a in range(3) if "xyz"[a] not in grid.dims):
+        _err(src, "grid.shape", f"= {list(grid.shape)!r}: with dims = {grid.dims!r} the averaged "
+                                f"axes take 1 point (e.g. [1, 1, 40] for dims = 'z')")
 
     trim = None
     if "trim" in top.data:

@@ -11,7 +11,7 @@ import stressgrid as sg
 from .kernels import spheres as K
 
 __all__ = ["output_rows", "snapshot_of", "local_snapshot", "grid_bounds", "stress_field",
-           "grid_rows"]
+           "grid_rows", "cg_field", "cg_rows"]
 
 
 def output_rows(sim):
@@ -152,6 +152,39 @@ def grid_rows(sim):
     if sim.rank != 0:
         return []
     t = field.to_frame()
+    t.insert(0, "step", sim.step)
+    t.insert(1, "time", sim.time)
+    return t.to_dict("records")
+
+
+def cg_field(sim) -> sg.CGField:
+    """The [grid]'s coarse-grained fields now (its kernel and width, a point at each cell
+    centre): every rank sums its own particles, their wall contacts and half of each contact
+    it holds (both ranks of a contact across blocks hold it), and one Allreduce adds them
+    (collective). Periodic axes take the cell's bounds."""
+    g = sim.case.grid
+    lo, hi = (np.array(b, float) for b in grid_bounds(sim))
+    if sim.cell.periodic:
+        dlo, dhi = sim.domain_box()
+        on = np.asarray(sim.cell.on, bool)
+        lo = np.where(on, dlo, lo)
+        hi = np.where(on, dhi, hi)
+    snap = local_snapshot(sim)
+    owned = np.zeros(snap.n_particles, np.bool_)
+    owned[:sim.state.nown] = True
+    mesh = sg.CGMesh(lo, hi, g.dims, shape=g.shape)
+    sums = sg.cg_sums(snap, mesh, kernel=g.kernel, width=g.width, owned=owned)
+    sim.dom.allreduce_sum(sums.buffer)
+    return sums.field()
+
+
+def cg_rows(sim):
+    """The coarse-grained fields now as table rows with the step and time (rank 0; []
+    elsewhere)."""
+    field = cg_field(sim)
+    if sim.rank != 0:
+        return []
+    t = field.profile()
     t.insert(0, "step", sim.step)
     t.insert(1, "time", sim.time)
     return t.to_dict("records")

@@ -75,7 +75,7 @@ class Runner:
                 check_outputs(out, sim.overwrite)
                 if case.output.every > 0 and case.output.frames:
                     writer = sg.FrameWriter(out / "frames.h5", overwrite=sim.overwrite)
-        log = {"energy": [], "grid": [], "walls": [], "cell": []}
+        log = {"energy": [], "grid": [], "walls": [], "cell": [], "cg": []}
         t0 = time.perf_counter()
         self._t0, self._step0 = t0, sim.step
         last_log = t0
@@ -100,7 +100,7 @@ class Runner:
                                           for t in (frames, checkpoints) if t.period > 0]))
                         sim.last_rows = observe.output_rows(sim)
                         if frames.due(sim.step):
-                            self._write_frame(writer, log["grid"])
+                            self._write_frame(writer, log["grid"], log["cg"])
                         if checkpoints.due(sim.step):
                             sim.save_checkpoint(out / "checkpoint.h5", overwrite=True)
                         if sim.step % r.check_every == 0 or sim.step - begin >= limit:
@@ -150,13 +150,16 @@ class Runner:
         return RunResult(sim.step, sim.time, bool(at_rest), float(rms), float(worst), wall,
                          sim.n * steps_run / wall if wall > 0 else 0.0, out)
 
-    def _write_frame(self, writer, grid_log):
-        """A frame (rank 0 appends it), its grid stress rows and (if asked) the block file."""
+    def _write_frame(self, writer, grid_log, cg_log):
+        """A frame (rank 0 appends it), its grid stress rows, its coarse-grained rows (with a
+        [grid] kernel) and (if asked) the block file."""
         sim = self.sim
         snap = observe.snapshot_of(sim, sim.last_rows)
         if writer is not None:
             writer.append(snap)
         grid_log.append(observe.grid_rows(sim))
+        if sim.case.grid.kernel is not None:
+            cg_log.append(observe.cg_rows(sim))
         if sim.case.output.blocks:
             sim.write_blocks(sim.out_dir / "blocks" / f"blocks_{sim.step:09d}.vtu")
 
@@ -187,6 +190,11 @@ class Runner:
         sim.save_checkpoint(out / "checkpoint.h5", overwrite=True)
         if not log["grid"]:
             log["grid"].append(observe.grid_rows(sim))
+        cg = None
+        if sim.case.grid.kernel is not None:
+            if not log["cg"]:
+                log["cg"].append(observe.cg_rows(sim))
+            cg = observe.cg_field(sim)
         field = sim.stress_field()
         migrated = int(sim.sum_over_ranks([sim.migrated])[0])
         cross = int(sim.sum_over_ranks([sim.cross_pair_steps])[0]) // 2
@@ -200,6 +208,10 @@ class Runner:
                 writers.write_csv(out / "grid_stress.csv",
                                   [row for rows in log["grid"] for row in rows], sim.overwrite)
                 field.to_vtk(out / "grid_stress.vti", overwrite=sim.overwrite)
+                if cg is not None:
+                    writers.write_csv(out / "cg.csv", [r for rows in log["cg"] for r in rows],
+                                      sim.overwrite)
+                    cg.to_vtk(out / "cg.vti", overwrite=sim.overwrite)
                 if r.until_rest and not at_rest and sim.progress:
                     print(f"refdem: max_time reached at t = {sim.time:g} s before rest (rms "
                           f"speed {rms:.3g} m/s, largest unbalanced force {worst:.3g} x "

@@ -18,7 +18,7 @@ __all__ = ["OUTPUT_NAMES", "Every", "check_outputs", "write_csv", "write_summary
 
 #: the files a run writes in its output directory (besides ``blocks/blocks_<step>.vtu``)
 OUTPUT_NAMES = ("frames.h5", "final.h5", "energy.csv", "walls.csv", "cell.csv", "grid_stress.csv",
-                "grid_stress.vti", "run.txt", "checkpoint.h5")
+                "grid_stress.vti", "cg.csv", "cg.vti", "run.txt", "checkpoint.h5")
 _BLOCK_FILE = re.compile(r"blocks_\d+\.vtu")
 
 
