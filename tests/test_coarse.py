@@ -405,8 +405,9 @@ def test_time_average_of_frames_weights_them():
     # the velocity of the average is <p>/<rho>, not the mean of the velocities
     mass = (fa.density + fb.density) > 0
     assert mass.sum() > 10
-    np.testing.assert_allclose(avg.velocity[mass], ((fa.momentum + fb.momentum)
-                               / (fa.density + fb.density)[..., None])[mass], rtol=1e-12)
+    total = (fa.density + fb.density)[mass]
+    np.testing.assert_allclose(avg.velocity[mass], (fa.momentum + fb.momentum)[mass]
+                               / total[:, None], rtol=1e-12)
     # a time kernel about t = 0.2 s of width 1 s weighs frame a by Lucy(0.2), b by Lucy(0.8)
     sm = sg.coarse_grain_frames([a, b], "lucy", 1e-3, time_kernel="lucy", time_width=1.0,
                                 at=0.2, **kw)

@@ -40,10 +40,12 @@ MA = 43          # sum of m a phi (3)
 NSLOT = 46
 
 _jit = numba.njit(cache=True, nogil=True)
+# scalar helpers of the per-point loop, inlined into it
+_inline = numba.njit(cache=True, nogil=True, inline="always")
 _GL = 1.0 / math.sqrt(3.0)
 
 
-@_jit
+@_inline
 def phi(kind, q2, c, w, A):
     """The kernel's value at squared distance ``q2`` (cutoff ``c``; ``w`` the Gaussian's
     standard deviation; ``A`` its normalisation)."""
@@ -57,7 +59,7 @@ def phi(kind, q2, c, w, A):
     return A
 
 
-@_jit
+@_inline
 def dphi_over_q(kind, q2, c, w, A):
     """``phi'(q) / q``: the gradient of the kernel at ``u`` is this times ``u``."""
     if q2 >= c * c:
@@ -70,7 +72,7 @@ def dphi_over_q(kind, q2, c, w, A):
     return 0.0
 
 
-@_jit
+@_inline
 def _lucy_antiderivative(t, d2):
     """∫ (1 - 6 q² + 8 q³ - 3 q⁴) dt with q² = t² + d² (all lengths in units of the cutoff)."""
     t2 = t * t
@@ -83,34 +85,49 @@ def _lucy_antiderivative(t, d2):
     return t - 6.0 * j2 + 8.0 * j3 - 3.0 * j4
 
 
-@_jit
-def line_integral(kind, nkept, u0, l, s1, s2, c, w, A):
+@_inline
+def _lucy_1d(t):
+    """:func:`_lucy_antiderivative` at d = 0."""
+    t2 = t * t
+    return t * (1.0 + t2 * (-2.0 + 2.0 * abs(t) - 0.6 * t2))
+
+
+@_inline
+def line_integral(kind, nkept, ux, uy, uz, lx, ly, lz, s1, s2, c, w, A):
     """∫ phi(|u0 - s l|) ds from s1 to s2, exactly (u0, l: the kept components; zeros on the
-    averaged axes). With no kept axis the kernel is 1."""
+    averaged axes). With no kept axis the kernel is 1. Scalars only: called per point."""
     if s2 <= s1:
         return 0.0
     if nkept == 0:
         return s2 - s1
-    lk2 = l[0] * l[0] + l[1] * l[1] + l[2] * l[2]
+    lk2 = lx * lx + ly * ly + lz * lz
     span = s2 - s1
     if lk2 * span * span < 1e-12 * c * c:
         # the path hardly moves across the kernel: two-point Gauss–Legendre
         m = 0.5 * (s1 + s2)
         hs = 0.5 * span * _GL
-        tot = 0.0
-        for s in (m - hs, m + hs):
-            q2 = ((u0[0] - s * l[0]) ** 2 + (u0[1] - s * l[1]) ** 2
-                  + (u0[2] - s * l[2]) ** 2)
-            tot += phi(kind, q2, c, w, A)
-        return 0.5 * span * tot
-    cx = u0[1] * l[2] - u0[2] * l[1]
-    cy = u0[2] * l[0] - u0[0] * l[2]
-    cz = u0[0] * l[1] - u0[1] * l[0]
+        sa = m - hs
+        sb = m + hs
+        qa = (ux - sa * lx) ** 2 + (uy - sa * ly) ** 2 + (uz - sa * lz) ** 2
+        qb = (ux - sb * lx) ** 2 + (uy - sb * ly) ** 2 + (uz - sb * lz) ** 2
+        return 0.5 * span * (phi(kind, qa, c, w, A) + phi(kind, qb, c, w, A))
+    if nkept == 1 and kind == LUCY:
+        # one kept axis: the path crosses the kernel along it, d = 0
+        lk = math.sqrt(lk2)
+        s0 = (ux * lx + uy * ly + uz * lz) / lk2
+        t1 = max(lk * (s1 - s0), -c)
+        t2 = min(lk * (s2 - s0), c)
+        if t2 <= t1:
+            return 0.0
+        return A * c * (_lucy_1d(t2 / c) - _lucy_1d(t1 / c)) / lk
+    cx = uy * lz - uz * ly
+    cy = uz * lx - ux * lz
+    cz = ux * ly - uy * lx
     d2 = (cx * cx + cy * cy + cz * cz) / lk2
     if d2 >= c * c:
         return 0.0
     lk = math.sqrt(lk2)
-    s0 = (u0[0] * l[0] + u0[1] * l[1] + u0[2] * l[2]) / lk2
+    s0 = (ux * lx + uy * ly + uz * lz) / lk2
     hh = math.sqrt(c * c - d2)
     t1 = max(lk * (s1 - s0), -hh)
     t2 = min(lk * (s2 - s0), hh)
@@ -129,158 +146,44 @@ def line_integral(kind, nkept, u0, l, s1, s2, c, w, A):
     return A * (t2 - t1) / lk
 
 
-@_jit
-def _slab_range(a, l, kept, slo, shi, period):
-    """The part [s1, s2] of s in [0, 1] where a + s l is inside the averaging slab on every
-    averaged, non-periodic axis."""
-    s1 = 0.0
-    s2 = 1.0
-    for ax in range(3):
-        if kept[ax] or period[ax] > 0.0:
-            continue
-        if l[ax] == 0.0:
-            if a[ax] < slo[ax] or a[ax] > shi[ax]:
-                return 1.0, 0.0
-            continue
-        e1 = (slo[ax] - a[ax]) / l[ax]
-        e2 = (shi[ax] - a[ax]) / l[ax]
-        if e1 > e2:
-            e1, e2 = e2, e1
-        s1 = max(s1, e1)
-        s2 = min(s2, e2)
-    return s1, s2
+@_inline
+def _clip(a, l, lo, hi, s1, s2):
+    """[s1, s2] narrowed to where a + s l lies in [lo, hi]."""
+    if l == 0.0:
+        if a < lo or a > hi:
+            return 1.0, 0.0
+        return s1, s2
+    e1 = (lo - a) / l
+    e2 = (hi - a) / l
+    if e1 > e2:
+        e1, e2 = e2, e1
+    return max(s1, e1), min(s2, e2)
 
 
-@_jit
-def _inside_slab(x, kept, slo, shi, period):
-    for ax in range(3):
-        if not kept[ax] and period[ax] <= 0.0 and (x[ax] < slo[ax] or x[ax] > shi[ax]):
-            return False
-    return True
-
-
-@_jit
-def _bin_range(lo_ax, hi_ax, ax, kept, period, glo, h, nb):
-    """Bins (unwrapped indices on periodic axes) that may hold points within reach."""
-    if not kept[ax]:
+@_inline
+def _bins(lo, hi, kept, per, glo, h, nb, centres):
+    """The bins along one axis (unwrapped on a periodic one) that may hold points within reach
+    of [lo, hi]: those overlapping it, or with ``centres`` (a mesh: one point at the centre of
+    each bin) those whose point is in it."""
+    if not kept:
         return 0, 0
-    i0 = int(math.floor((lo_ax - glo[ax]) / h[ax]))
-    i1 = int(math.floor((hi_ax - glo[ax]) / h[ax]))
-    if period[ax] <= 0.0:
+    if centres:
+        i0 = int(math.ceil((lo - glo) / h - 0.5))
+        i1 = int(math.floor((hi - glo) / h - 0.5))
+    else:
+        i0 = int(math.floor((lo - glo) / h))
+        i1 = int(math.floor((hi - glo) / h))
+    if per <= 0.0:
         i0 = max(i0, 0)
-        i1 = min(i1, nb[ax] - 1)
+        i1 = min(i1, nb - 1)
     return i0, i1
 
 
-@_jit
-def _candidates(lo, hi, kept, period, glo, h, nb, bin_start, bin_pts, split, sl0, sl1, cand,
-                shift):
-    """The points of the bins that may lie within reach of the box ``[lo, hi]`` and belong to
-    the slab ``[sl0, sl1)`` along ``split``, each with the shift of its periodic image, into
-    ``cand``/``shift``. Returns how many there are (more than ``len(cand)``: call again with
-    larger arrays)."""
-    i0, i1 = _bin_range(lo[0], hi[0], 0, kept, period, glo, h, nb)
-    j0, j1 = _bin_range(lo[1], hi[1], 1, kept, period, glo, h, nb)
-    k0, k1 = _bin_range(lo[2], hi[2], 2, kept, period, glo, h, nb)
-    n = 0
-    cap = cand.shape[0]
-    for i in range(i0, i1 + 1):
-        iw = i % nb[0]
-        if split == 0 and (iw < sl0 or iw >= sl1):
-            continue
-        sx = (i // nb[0]) * period[0] if period[0] > 0.0 else 0.0
-        for j in range(j0, j1 + 1):
-            jw = j % nb[1]
-            if split == 1 and (jw < sl0 or jw >= sl1):
-                continue
-            sy = (j // nb[1]) * period[1] if period[1] > 0.0 else 0.0
-            for k in range(k0, k1 + 1):
-                kw = k % nb[2]
-                if split == 2 and (kw < sl0 or kw >= sl1):
-                    continue
-                sz = (k // nb[2]) * period[2] if period[2] > 0.0 else 0.0
-                b = (iw * nb[1] + jw) * nb[2] + kw
-                for m in range(bin_start[b], bin_start[b + 1]):
-                    if n < cap:
-                        cand[n] = bin_pts[m]
-                        shift[n, 0] = sx
-                        shift[n, 1] = sy
-                        shift[n, 2] = sz
-                    n += 1
-    return n
-
-
-@_jit
-def _add_outer(out, p, base, f, l, s):
-    for a in range(3):
-        for b in range(3):
-            out[p, base + 3 * a + b] += s * f[a] * l[b]
-
-
-@_jit
-def _reach(lo, hi, kept, period, glo, h, nb, bin_start, bin_pts, split, sl0, sl1, cand,
-           shift):
-    """:func:`_candidates`, with larger arrays when the given ones are too short: returns
-    ``(n, cand, shift)``."""
-    n = _candidates(lo, hi, kept, period, glo, h, nb, bin_start, bin_pts, split, sl0, sl1,
-                    cand, shift)
-    if n > cand.shape[0]:
-        cand = np.empty(2 * n, np.int64)
-        shift = np.empty((2 * n, 3))
-        n = _candidates(lo, hi, kept, period, glo, h, nb, bin_start, bin_pts, split, sl0, sl1,
-                        cand, shift)
-    return n, cand, shift
-
-
-@_jit
-def _offset(u, P, p, shift, m, y, kept):
-    """``u = r_p + shift - y`` on the kept axes, 0 on the averaged ones; returns ``|u|²``."""
-    for ax in range(3):
-        u[ax] = (P[p, ax] + shift[m, ax] - y[ax]) if kept[ax] else 0.0
-    return u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
-
-
-@_jit
-def _segment(out, a, l, f, weight, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb,
-             bin_start, bin_pts, P, split, sl0, sl1, deriv, cand, shift):
-    """Add ``-weight f ⊗ l ∫ phi ds`` of the path ``a + s l`` (s in [0, 1]) to every point of
-    the slab ``[sl0, sl1)`` of bins along ``split``; with ``deriv``, also its divergence
-    ``weight f (phi(r - end) - phi(r - start))`` (the derivative of the line integral, exact)."""
-    s1, s2 = _slab_range(a, l, kept, slo, shi, period)
-    if s2 <= s1:
-        return cand, shift
-    lo = np.empty(3)
-    hi = np.empty(3)
-    lk = np.empty(3)
-    u0 = np.empty(3)
-    for ax in range(3):
-        e1 = a[ax] + s1 * l[ax]
-        e2 = a[ax] + s2 * l[ax]
-        lo[ax] = min(e1, e2) - c
-        hi[ax] = max(e1, e2) + c
-        lk[ax] = l[ax] if kept[ax] else 0.0
-    n, cand, shift = _reach(lo, hi, kept, period, glo, h, nb, bin_start, bin_pts, split, sl0,
-                            sl1, cand, shift)
-    for m in range(n):
-        p = cand[m]
-        _offset(u0, P, p, shift, m, a, kept)
-        val = line_integral(kind, nkept, u0, lk, s1, s2, c, w, A)
-        if val != 0.0:
-            _add_outer(out, p, CONTACT, f, l, -weight * val)
-        if deriv:
-            e2 = _phi_on_path(kind, nkept, u0, lk, s2, c, w, A)
-            e1 = _phi_on_path(kind, nkept, u0, lk, s1, c, w, A)
-            for ax in range(3):
-                out[p, DIVC + ax] += weight * f[ax] * (e2 - e1)
-    return cand, shift
-
-
-@_jit
-def _phi_on_path(kind, nkept, u0, lk, s, c, w, A):
-    if nkept == 0:
-        return 1.0
-    q2 = ((u0[0] - s * lk[0]) ** 2 + (u0[1] - s * lk[1]) ** 2 + (u0[2] - s * lk[2]) ** 2)
-    return phi(kind, q2, c, w, A)
+@_inline
+def _image(i, nb, per):
+    """(the wrapped bin index, the shift of its image) of an unwrapped index."""
+    iw = i % nb
+    return iw, ((i // nb) * per if per > 0.0 else 0.0)
 
 
 @_jit
@@ -291,131 +194,181 @@ def _min_image(d, period):
             d[ax] -= L * math.floor(d[ax] / L + 0.5)
 
 
-@_jit
-def _box_of(y, c, lo, hi):
-    for ax in range(3):
-        lo[ax] = y[ax] - c
-        hi[ax] = y[ax] + c
+# what an item adds to the points within reach
+POINT_MASS, SEGMENT, WALL_POINT = 0, 1, 2
 
 
 @_jit
-def _contacts_slab(out, x, ci, cj, cp, cf, cw, wi, wp, wf, ww, kind, nkept, kept, c, w, A,
-                   period, slo, shi, glo, h, nb, bin_start, bin_pts, P, split, sl0, sl1, deriv,
-                   rows, wrows):
-    l = np.empty(3)
-    a = np.empty(3)
-    f = np.empty(3)
-    li = np.empty(3)
-    cand = np.empty(256, np.int64)
-    shift = np.empty((256, 3))
-    for r in range(rows.shape[0]):
-        k = rows[r]
-        i = ci[k]
-        j = cj[k]
-        for ax in range(3):
-            li[ax] = x[i, ax] - x[j, ax]
-            l[ax] = cp[k, ax] - x[i, ax]
-            f[ax] = cf[k, ax]
-        _min_image(li, period)
-        _min_image(l, period)
-        # the path x_j' -> c -> x_i with x_j' = x_i - li and c = x_i + l
-        for ax in range(3):
-            a[ax] = x[i, ax] - li[ax]
-            l[ax] = l[ax] + li[ax]      # from x_j' to the contact point
-        cand, shift = _segment(out, a, l, f, cw[k], kind, nkept, kept, c, w, A, period, slo,
-                               shi, glo, h, nb, bin_start, bin_pts, P, split, sl0, sl1, deriv,
-                               cand, shift)
-        for ax in range(3):
-            a[ax] = a[ax] + l[ax]       # the contact point
-            l[ax] = x[i, ax] - a[ax]    # from it to x_i
-        cand, shift = _segment(out, a, l, f, cw[k], kind, nkept, kept, c, w, A, period, slo,
-                               shi, glo, h, nb, bin_start, bin_pts, P, split, sl0, sl1, deriv,
-                               cand, shift)
-    lo = np.empty(3)
-    hi = np.empty(3)
-    u = np.empty(3)
-    for r in range(wrows.shape[0]):
-        k = wrows[r]
-        i = wi[k]
-        for ax in range(3):
-            l[ax] = x[i, ax] - wp[k, ax]
-            f[ax] = wf[k, ax]
-        _min_image(l, period)
-        for ax in range(3):
-            a[ax] = x[i, ax] - l[ax]    # the wall's contact point
-        cand, shift = _segment(out, a, l, f, ww[k], kind, nkept, kept, c, w, A, period, slo,
-                               shi, glo, h, nb, bin_start, bin_pts, P, split, sl0, sl1, deriv,
-                               cand, shift)
-        # the interaction force density at the wall: f phi(r - contact point)
-        if not _inside_slab(a, kept, slo, shi, period):
-            continue
-        _box_of(a, c, lo, hi)
-        n, cand, shift = _reach(lo, hi, kept, period, glo, h, nb, bin_start, bin_pts, split,
-                                sl0, sl1, cand, shift)
-        for m in range(n):
-            p = cand[m]
-            q2 = _offset(u, P, p, shift, m, a, kept)
-            v = phi(kind, q2, c, w, A) if nkept > 0 else 1.0
-            for ax in range(3):
-                out[p, TRACTION + ax] += ww[k] * v * f[ax]
-
-
-@_jit
-def _particles_slab(out, x, mass, vol, v, acc, use_acc, z, fab, pw, kind, nkept, kept, c, w, A,
-                    period, slo, shi, glo, h, nb, bin_start, bin_pts, P, split, sl0, sl1, deriv):
-    u = np.empty(3)
-    lo = np.empty(3)
-    hi = np.empty(3)
-    cand = np.empty(256, np.int64)
-    shift = np.empty((256, 3))
-    for i in range(x.shape[0]):
-        if pw[i] == 0.0 or not _inside_slab(x[i], kept, slo, shi, period):
-            continue
-        _box_of(x[i], c, lo, hi)
-        n, cand, shift = _reach(lo, hi, kept, period, glo, h, nb, bin_start, bin_pts, split,
-                                sl0, sl1, cand, shift)
-        m_i = mass[i] * pw[i]
-        for m in range(n):
-            p = cand[m]
-            q2 = _offset(u, P, p, shift, m, x[i], kept)
-            ph = phi(kind, q2, c, w, A) if nkept > 0 else 1.0
-            if ph == 0.0:
-                continue
-            wm = m_i * ph
-            out[p, RHO] += wm
+def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp, wf, ww,
+          kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start, bin_pts, P,
+          split, sl0, sl1, deriv, prow, crow, wrow, mesh_mode):
+    """One pass over the items (particles; each contact's two segments, j -> contact point ->
+    i; each wall contact's segment, contact point -> i, and its point force), adding what each
+    gives to every point of this slab within the kernel's reach. Everything inside is scalar
+    arithmetic on the arrays: no per-item calls that take arrays."""
+    k0x, k0y, k0z = kept[0], kept[1], kept[2]
+    px, py, pz = period[0], period[1], period[2]
+    periodic = px > 0.0 or py > 0.0 or pz > 0.0
+    centres = mesh_mode
+    d = np.empty(3)
+    e = np.empty(3)
+    n_p = prow.shape[0]
+    n_c = crow.shape[0]
+    n_w = wrow.shape[0]
+    cc = c * c
+    for item in range(n_p + 2 * n_c + 2 * n_w):
+        what = SEGMENT
+        if item < n_p:
+            i = prow[item]
+            what = POINT_MASS
+            ax_, ay_, az_ = x[i, 0], x[i, 1], x[i, 2]
+            lx, ly, lz = 0.0, 0.0, 0.0
+            weight = pw[i]
+        elif item < n_p + 2 * n_c:
+            r = item - n_p
+            k = crow[r >> 1]
+            i = ci[k]
+            j = cj[k]
             for a in range(3):
-                out[p, MOM + a] += wm * v[i, a]
-                for b in range(3):
-                    out[p, MVV + 3 * a + b] += wm * v[i, a] * v[i, b]
-            out[p, NUM] += pw[i] * ph
-            out[p, SOLID] += pw[i] * vol[i] * ph
-            out[p, COORD] += pw[i] * z[i] * ph
-            for a in range(9):
-                out[p, FABRIC + a] += pw[i] * fab[i, a] * ph
-            if deriv:
-                # the gradient of phi(r - x_i) is g u; the flux divergence m v (v · ∇phi)
-                g = dphi_over_q(kind, q2, c, w, A) if nkept > 0 else 0.0
-                vg = g * (v[i, 0] * u[0] + v[i, 1] * u[1] + v[i, 2] * u[2])
-                for a in range(3):
-                    out[p, FLUX + a] += m_i * v[i, a] * vg
-                    if use_acc:
-                        out[p, MA + a] += wm * acc[i, a]
+                d[a] = x[i, a] - x[j, a]       # x_i - x_j
+                e[a] = cp[k, a] - x[i, a]      # contact point - x_i
+            if periodic:
+                _min_image(d, period)
+                _min_image(e, period)
+            if r & 1 == 0:     # x_j' -> contact point
+                ax_, ay_, az_ = x[i, 0] - d[0], x[i, 1] - d[1], x[i, 2] - d[2]
+                lx, ly, lz = e[0] + d[0], e[1] + d[1], e[2] + d[2]
+            else:              # contact point -> x_i
+                ax_, ay_, az_ = x[i, 0] + e[0], x[i, 1] + e[1], x[i, 2] + e[2]
+                lx, ly, lz = -e[0], -e[1], -e[2]
+            fx, fy, fz = cf[k, 0], cf[k, 1], cf[k, 2]
+            weight = cw[k]
+        else:
+            r = item - n_p - 2 * n_c
+            k = wrow[r >> 1]
+            i = wi[k]
+            for a in range(3):
+                e[a] = x[i, a] - wp[k, a]
+            if periodic:
+                _min_image(e, period)
+            ax_, ay_, az_ = x[i, 0] - e[0], x[i, 1] - e[1], x[i, 2] - e[2]
+            fx, fy, fz = wf[k, 0], wf[k, 1], wf[k, 2]
+            weight = ww[k]
+            if r & 1 == 0:     # contact point -> x_i
+                lx, ly, lz = e[0], e[1], e[2]
+            else:              # the force at the contact point
+                what = WALL_POINT
+                lx, ly, lz = 0.0, 0.0, 0.0
+        # the part of the path inside the averaging slab (a point: in it or not); a path with
+        # both ends inside is inside
+        s1, s2 = 0.0, 1.0
+        if not k0x and px <= 0.0 and not (slo[0] <= ax_ <= shi[0]
+                                          and slo[0] <= ax_ + lx <= shi[0]):
+            s1, s2 = _clip(ax_, lx, slo[0], shi[0], s1, s2)
+        if not k0y and py <= 0.0 and not (slo[1] <= ay_ <= shi[1]
+                                          and slo[1] <= ay_ + ly <= shi[1]):
+            s1, s2 = _clip(ay_, ly, slo[1], shi[1], s1, s2)
+        if not k0z and pz <= 0.0 and not (slo[2] <= az_ <= shi[2]
+                                          and slo[2] <= az_ + lz <= shi[2]):
+            s1, s2 = _clip(az_, lz, slo[2], shi[2], s1, s2)
+        if s2 < s1 or (what == SEGMENT and s2 == s1):
+            continue
+        bx0, bx1 = min(ax_ + s1 * lx, ax_ + s2 * lx), max(ax_ + s1 * lx, ax_ + s2 * lx)
+        by0, by1 = min(ay_ + s1 * ly, ay_ + s2 * ly), max(ay_ + s1 * ly, ay_ + s2 * ly)
+        bz0, bz1 = min(az_ + s1 * lz, az_ + s2 * lz), max(az_ + s1 * lz, az_ + s2 * lz)
+        i0, i1 = _bins(bx0 - c, bx1 + c, k0x, px, glo[0], h[0], nb[0], centres)
+        j0, j1 = _bins(by0 - c, by1 + c, k0y, py, glo[1], h[1], nb[1], centres)
+        q0, q1 = _bins(bz0 - c, bz1 + c, k0z, pz, glo[2], h[2], nb[2], centres)
+        lkx = lx if k0x else 0.0
+        lky = ly if k0y else 0.0
+        lkz = lz if k0z else 0.0
+        for ii in range(i0, i1 + 1):
+            iw, sx = _image(ii, nb[0], px)
+            if split == 0 and (iw < sl0 or iw >= sl1):
+                continue
+            for jj in range(j0, j1 + 1):
+                jw, sy = _image(jj, nb[1], py)
+                if split == 1 and (jw < sl0 or jw >= sl1):
+                    continue
+                for kk in range(q0, q1 + 1):
+                    kw, sz = _image(kk, nb[2], pz)
+                    if split == 2 and (kw < sl0 or kw >= sl1):
+                        continue
+                    b = (iw * nb[1] + jw) * nb[2] + kw
+                    for m in range(bin_start[b], bin_start[b + 1]):
+                        p = bin_pts[m]
+                        ux = (P[p, 0] + sx - ax_) if k0x else 0.0
+                        uy = (P[p, 1] + sy - ay_) if k0y else 0.0
+                        uz = (P[p, 2] + sz - az_) if k0z else 0.0
+                        if what == SEGMENT:
+                            val = line_integral(kind, nkept, ux, uy, uz, lkx, lky, lkz, s1,
+                                                s2, c, w, A)
+                            if val != 0.0:
+                                val *= -weight
+                                out[p, CONTACT + 0] += val * fx * lx
+                                out[p, CONTACT + 1] += val * fx * ly
+                                out[p, CONTACT + 2] += val * fx * lz
+                                out[p, CONTACT + 3] += val * fy * lx
+                                out[p, CONTACT + 4] += val * fy * ly
+                                out[p, CONTACT + 5] += val * fy * lz
+                                out[p, CONTACT + 6] += val * fz * lx
+                                out[p, CONTACT + 7] += val * fz * ly
+                                out[p, CONTACT + 8] += val * fz * lz
+                            if deriv:
+                                # the divergence: f (phi(r - end) - phi(r - start))
+                                qe = ((ux - s2 * lkx) ** 2 + (uy - s2 * lky) ** 2
+                                      + (uz - s2 * lkz) ** 2)
+                                qs = ((ux - s1 * lkx) ** 2 + (uy - s1 * lky) ** 2
+                                      + (uz - s1 * lkz) ** 2)
+                                dif = (phi(kind, qe, c, w, A) - phi(kind, qs, c, w, A)
+                                       if nkept > 0 else 0.0)
+                                out[p, DIVC + 0] += weight * fx * dif
+                                out[p, DIVC + 1] += weight * fy * dif
+                                out[p, DIVC + 2] += weight * fz * dif
+                            continue
+                        q2 = ux * ux + uy * uy + uz * uz
+                        if nkept > 0 and q2 >= cc:
+                            continue
+                        ph = phi(kind, q2, c, w, A) if nkept > 0 else 1.0
+                        if what == WALL_POINT:
+                            out[p, TRACTION + 0] += weight * ph * fx
+                            out[p, TRACTION + 1] += weight * ph * fy
+                            out[p, TRACTION + 2] += weight * ph * fz
+                            continue
+                        wm = mass[i] * weight * ph
+                        out[p, RHO] += wm
+                        for a in range(3):
+                            out[p, MOM + a] += wm * v[i, a]
+                            for b2 in range(3):
+                                out[p, MVV + 3 * a + b2] += wm * v[i, a] * v[i, b2]
+                        out[p, NUM] += weight * ph
+                        out[p, SOLID] += weight * vol[i] * ph
+                        out[p, COORD] += weight * z[i] * ph
+                        for a in range(9):
+                            out[p, FABRIC + a] += weight * fab[i, a] * ph
+                        if deriv:
+                            # ∇phi(r - x_i) = g u; the flux divergence m v (v · ∇phi)
+                            g = dphi_over_q(kind, q2, c, w, A) if nkept > 0 else 0.0
+                            vg = g * (v[i, 0] * ux + v[i, 1] * uy + v[i, 2] * uz)
+                            for a in range(3):
+                                out[p, FLUX + a] += mass[i] * weight * v[i, a] * vg
+                                if use_acc:
+                                    out[p, MA + a] += wm * acc[i, a]
 
 
 @numba.njit(cache=True, parallel=True)
 def accumulate(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp, wf,
                ww, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start,
-               bin_pts, P, split, cuts, deriv, crow, wrow):
+               bin_pts, P, split, cuts, deriv, prow, crow, wrow, mesh_mode):
     """Every particle, contact and wall contact into ``out``, one thread per slab of bins
-    ``[cuts[t], cuts[t + 1])`` along axis ``split``; ``crow``/``wrow`` list the contacts and
-    wall contacts to add (the rows whose weight is not 0)."""
+    ``[cuts[t], cuts[t + 1])`` along axis ``split``; ``prow``/``crow``/``wrow`` list the
+    particles, contacts and wall contacts to add (the rows whose weight is not 0, in an order
+    that keeps neighbours together: the buffer rows they touch stay in cache); ``mesh_mode``: each bin is one
+    mesh point at its centre."""
     for t in numba.prange(cuts.shape[0] - 1):
-        _particles_slab(out, x, mass, vol, v, acc, use_acc, z, fab, pw, kind, nkept, kept, c, w,
-                        A, period, slo, shi, glo, h, nb, bin_start, bin_pts, P, split, cuts[t],
-                        cuts[t + 1], deriv)
-        _contacts_slab(out, x, ci, cj, cp, cf, cw, wi, wp, wf, ww, kind, nkept, kept, c, w, A,
-                       period, slo, shi, glo, h, nb, bin_start, bin_pts, P, split, cuts[t],
-                       cuts[t + 1], deriv, crow, wrow)
+        _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp, wf, ww,
+              kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start, bin_pts, P,
+              split, cuts[t], cuts[t + 1], deriv, prow, crow, wrow, mesh_mode)
 
 
 @_jit

@@ -307,6 +307,35 @@ def _weights(snap, owned):
     return pw, cw, ww
 
 
+def _prepared(snap, x, period):
+    """The snapshot's arrays in an order that keeps neighbours together (kept with it and
+    shared by every later coarse-graining of it): particles along the Morton curve, contacts
+    and wall contacts by the place of their particle i, with the contact indices renumbered.
+    Each contact then reads its particles and writes the buffer rows close to the previous
+    one's, whatever order the file had. Also each particle's contact count and fabric sum."""
+    def make():
+        from . import _kernels as SK
+
+        order, rank = SK.morton_order(x)
+        ci = rank[snap.contact_i]
+        cj = rank[snap.contact_j]
+        co = np.argsort(ci, kind="stable")
+        wi = rank[snap.wall_i]
+        wo = np.argsort(wi, kind="stable")
+        xs = np.ascontiguousarray(x[order])
+        cp = np.ascontiguousarray(snap.contact_point[co])
+        normal = snap.normal[co] if snap.normal is not None else np.zeros((0, 3))
+        ci, cj = ci[co], cj[co]
+        z, fab = K.particle_contact_terms(len(xs), ci, cj, cp, normal, snap.normal is not None,
+                                          xs, period)
+        return dict(order=order, co=co, wo=wo, x=xs, v=np.ascontiguousarray(snap.v[order]),
+                    mass=snap.mass[order], vol=snap.volume_p[order], ci=ci, cj=cj, cp=cp,
+                    cf=np.ascontiguousarray(snap.contact_force[co]), wi=wi[wo],
+                    wp=np.ascontiguousarray(snap.wall_point[wo]),
+                    wf=np.ascontiguousarray(snap.wall_force[wo]), z=z, fab=fab)
+    return snap.memo(("cg order", tuple(period)), make)
+
+
 def _cuts(nb, kept, nthreads):
     """The split axis (the kept axis with the most bins) and the slabs of bins along it."""
     axes = [a for a in range(3) if kept[a]] or [0]
@@ -354,26 +383,23 @@ def cg_sums(snap, mesh, *, kernel="lucy", width=None, cutoff=None, owned=None,
     x = snap.x
     if period.any():
         x = wrap_into(x, np.asarray(snap.meta["domain"][0], float), period)
-    x = np.ascontiguousarray(x)
+    pre = _prepared(snap, np.ascontiguousarray(x), period)
     pw, cw, ww = _weights(snap, owned)
-    normal = snap.normal if snap.normal is not None else np.zeros((0, 3))
-    z, fab = K.particle_contact_terms(snap.n_particles, snap.contact_i, snap.contact_j,
-                                      snap.contact_point, normal, snap.normal is not None, x,
-                                      period)
+    pw, cw, ww = pw[pre["order"]], cw[pre["co"]], ww[pre["wo"]]
     acc = np.zeros((0, 3))
     use_acc = False
     if derivatives:
         a, _, _ = _kinematics(snap, kinematics)
-        acc, use_acc = np.ascontiguousarray(a), True
+        acc, use_acc = np.ascontiguousarray(a[pre["order"]]), True
     P, glo, h, nb, start, pts = mesh.bins(ker.cutoff, period)
     split, cuts = _cuts(nb, mesh.kept, numba.get_num_threads())
     sums = CGSums(mesh, ker, snap.gravity, derivatives, time=snap.meta.get("time"))
-    K.accumulate(sums.buffer, x, snap.mass, snap.volume_p, snap.v, acc, use_acc, z, fab, pw,
-                 snap.contact_i, snap.contact_j, snap.contact_point, snap.contact_force, cw,
-                 snap.wall_i, snap.wall_point, snap.wall_force, ww, ker.kind, ker.nkept,
-                 mesh.kept, ker.cutoff, ker.sd, ker.A, period, mesh.lo, mesh.hi, glo, h, nb,
-                 start, pts, P, split, cuts, bool(derivatives),
-                 np.flatnonzero(cw).astype(np.int64), np.flatnonzero(ww).astype(np.int64))
+    rows = [np.flatnonzero(wt).astype(np.int64) for wt in (pw, cw, ww)]
+    K.accumulate(sums.buffer, pre["x"], pre["mass"], pre["vol"], pre["v"], acc, use_acc,
+                 pre["z"], pre["fab"], pw, pre["ci"], pre["cj"], pre["cp"], pre["cf"], cw,
+                 pre["wi"], pre["wp"], pre["wf"], ww, ker.kind, ker.nkept, mesh.kept,
+                 ker.cutoff, ker.sd, ker.A, period, mesh.lo, mesh.hi, glo, h, nb, start, pts,
+                 P, split, cuts, bool(derivatives), *rows, mesh.points is None)
     return sums
 
 
