@@ -337,7 +337,10 @@ def _prepared(snap, x, period):
 
 
 def _cuts(nb, kept, nthreads):
-    """The split axis (the kept axis with the most bins) and the slabs of bins along it."""
+    """The split axis (the kept axis with the most bins) and the slabs of bins along it. Each
+    thread reads every item, so a profile (one kept axis: little work per item) takes one."""
+    if int(np.sum(kept)) <= 1:
+        nthreads = 1
     axes = [a for a in range(3) if kept[a]] or [0]
     split = max(axes, key=lambda a: nb[a])
     n = int(max(1, min(nthreads, nb[split])))
