@@ -10,6 +10,7 @@ nav:
   - Examples: examples.md
   - stressgrid:
       - The formulas: formulas.md
+      - Coarse-graining: coarse-graining.md
       - File formats: formats.md
       - Command line: cli.md
       - Performance: performance.md

@@ -414,3 +414,17 @@ def test_time_average_of_frames_weights_them():
     wa, wb = sg.coarse.kernel_value("lucy", 1.0, [0.2, 0.8], dims="x")
     ref = (wa * fa.density + wb * fb.density) / (wa + wb)
     np.testing.assert_allclose(sm.density, ref, rtol=1e-12)
+
+
+def test_fabric_and_coordination_of_two_spheres():
+    """Two spheres touching along x: each has one contact, fabric diag(1, 0, 0); their
+    coordination is 1 wherever the kernel sees them."""
+    snap = sg.examples.two_spheres()
+    lo, hi = snap.extent()
+    f = sg.coarse_grain(snap, "lucy", 2.0, mesh=(4, 3, 3), bounds=(lo, hi))
+    seen = f.number_density > 0
+    assert seen.sum() > 10
+    np.testing.assert_allclose(f.coordination[seen], 1.0, rtol=1e-14)
+    fab = f.fabric[seen]
+    np.testing.assert_allclose(fab[:, 0, 0], 1.0, rtol=1e-14)
+    assert np.abs(fab[:, 1:, :]).max() < 1e-14 and np.abs(fab[:, :, 1:]).max() < 1e-14

@@ -43,6 +43,8 @@ _jit = numba.njit(cache=True, nogil=True)
 # scalar helpers of the per-point loop, inlined into it
 _inline = numba.njit(cache=True, nogil=True, inline="always")
 _GL = 1.0 / math.sqrt(3.0)
+# a symmetric tensor kept as its 6 components xx, xy, xz, yy, yz, zz
+_SYM = np.array([[0, 1, 2], [1, 3, 4], [2, 4, 5]], np.int64)
 
 
 @_inline
@@ -344,8 +346,9 @@ def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi
                         out[p, NUM] += weight * ph
                         out[p, SOLID] += weight * vol[i] * ph
                         out[p, COORD] += weight * z[i] * ph
-                        for a in range(9):
-                            out[p, FABRIC + a] += weight * fab[i, a] * ph
+                        for a in range(3):
+                            for b2 in range(3):
+                                out[p, FABRIC + 3 * a + b2] += weight * fab[i, _SYM[a, b2]] * ph
                         if deriv:
                             # ∇phi(r - x_i) = g u; the flux divergence m v (v · ∇phi)
                             g = dphi_over_q(kind, q2, c, w, A) if nkept > 0 else 0.0
@@ -374,9 +377,10 @@ def accumulate(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, c
 @_jit
 def particle_contact_terms(n, ci, cj, cp, normal, use_normal, x, period):
     """Per particle: its number of contacts ``z`` and its sum of ``n ⊗ n`` over them (``n``
-    the unit normal, or the direction from the centroid to the contact point)."""
+    the unit normal, or the direction from the centroid to the contact point), as the 6
+    components of a symmetric tensor (:data:`_SYM`)."""
     z = np.zeros(n)
-    fab = np.zeros((n, 9))
+    fab = np.zeros((n, 6))
     d = np.empty(3)
     for k in range(ci.shape[0]):
         for side in range(2):
@@ -393,6 +397,6 @@ def particle_contact_terms(n, ci, cj, cp, normal, use_normal, x, period):
                 continue
             z[p] += 1.0
             for a in range(3):
-                for b in range(3):
-                    fab[p, 3 * a + b] += d[a] * d[b] / dn2
+                for b in range(a, 3):
+                    fab[p, _SYM[a, b]] += d[a] * d[b] / dn2
     return z, fab
