@@ -183,9 +183,11 @@ def _bins(lo, hi, kept, per, glo, h, nb, centres):
 
 @_inline
 def _image(i, nb, per):
-    """(the wrapped bin index, the shift of its image) of an unwrapped index."""
-    iw = i % nb
-    return iw, ((i // nb) * per if per > 0.0 else 0.0)
+    """(the wrapped bin index, the shift of its image) of an unwrapped index (no integer
+    division off periodic axes)."""
+    if per <= 0.0:
+        return i, 0.0
+    return i % nb, (i // nb) * per
 
 
 @_jit
@@ -362,16 +364,35 @@ def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi
 @numba.njit(cache=True, parallel=True)
 def accumulate(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp, wf,
                ww, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start,
-               bin_pts, P, split, cuts, deriv, prow, crow, wrow, mesh_mode):
-    """Every particle, contact and wall contact into ``out``, one thread per slab of bins
-    ``[cuts[t], cuts[t + 1])`` along axis ``split``; ``prow``/``crow``/``wrow`` list the
-    particles, contacts and wall contacts to add (the rows whose weight is not 0, in an order
-    that keeps neighbours together: the buffer rows they touch stay in cache); ``mesh_mode``: each bin is one
+               bin_pts, P, split, cuts, deriv, prow, crow, wrow, mesh_mode, nchunks):
+    """Every particle, contact and wall contact into ``out``.
+
+    ``nchunks = 0``: one thread per slab of bins ``[cuts[t], cuts[t + 1])`` along axis
+    ``split``, each reading every item. ``nchunks > 0`` (a small ``out``): the items split into
+    that many fixed chunks, each summed into its own copy of ``out`` by whichever thread takes
+    it, the copies then added in chunk order. Either way each point's sum is made in one order
+    whatever the number of threads. ``prow``/``crow``/``wrow`` list the particles, contacts and
+    wall contacts to add (the rows whose weight is not 0, in an order that keeps neighbours
+    together, so the buffer rows they touch stay in cache); ``mesh_mode``: each bin is one
     mesh point at its centre."""
-    for t in numba.prange(cuts.shape[0] - 1):
-        _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp, wf, ww,
-              kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start, bin_pts, P,
-              split, cuts[t], cuts[t + 1], deriv, prow, crow, wrow, mesh_mode)
+    if nchunks == 0:
+        for t in numba.prange(cuts.shape[0] - 1):
+            _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp,
+                  wf, ww, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start,
+                  bin_pts, P, split, cuts[t], cuts[t + 1], deriv, prow, crow, wrow, mesh_mode)
+        return
+    parts = np.zeros((nchunks,) + out.shape)
+    n_p, n_c, n_w = prow.shape[0], crow.shape[0], wrow.shape[0]
+    for t in numba.prange(nchunks):
+        p0, p1 = (n_p * t) // nchunks, (n_p * (t + 1)) // nchunks
+        c0, c1 = (n_c * t) // nchunks, (n_c * (t + 1)) // nchunks
+        w0, w1 = (n_w * t) // nchunks, (n_w * (t + 1)) // nchunks
+        _scan(parts[t], x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp,
+              wf, ww, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start,
+              bin_pts, P, split, 0, nb[split], deriv, prow[p0:p1], crow[c0:c1], wrow[w0:w1],
+              mesh_mode)
+    for t in range(nchunks):
+        out += parts[t]
 
 
 @_jit

@@ -328,7 +328,9 @@ def _prepared(snap, x, period):
         ci, cj = ci[co], cj[co]
         z, fab = K.particle_contact_terms(len(xs), ci, cj, cp, normal, snap.normal is not None,
                                           xs, period)
-        return dict(order=order, co=co, wo=wo, x=xs, v=np.ascontiguousarray(snap.v[order]),
+        ones = [np.ones(n) for n in (len(xs), len(ci), len(wi))]
+        return dict(all=(*ones, [np.arange(len(o), dtype=np.int64) for o in ones]),
+                    order=order, co=co, wo=wo, x=xs, v=np.ascontiguousarray(snap.v[order]),
                     mass=snap.mass[order], vol=snap.volume_p[order], ci=ci, cj=cj, cp=cp,
                     cf=np.ascontiguousarray(snap.contact_force[co]), wi=wi[wo],
                     wp=np.ascontiguousarray(snap.wall_point[wo]),
@@ -336,11 +338,14 @@ def _prepared(snap, x, period):
     return snap.memo(("cg order", tuple(period)), make)
 
 
+#: a buffer this small (bytes) is summed in CHUNKS fixed chunks of the items, each into its own
+#: copy; a larger one by slabs of the mesh, one a thread
+SMALL_BUFFER = 1 << 20
+CHUNKS = 16
+
+
 def _cuts(nb, kept, nthreads):
-    """The split axis (the kept axis with the most bins) and the slabs of bins along it. Each
-    thread reads every item, so a profile (one kept axis: little work per item) takes one."""
-    if int(np.sum(kept)) <= 1:
-        nthreads = 1
+    """The split axis (the kept axis with the most bins) and the slabs of bins along it."""
     axes = [a for a in range(3) if kept[a]] or [0]
     split = max(axes, key=lambda a: nb[a])
     n = int(max(1, min(nthreads, nb[split])))
@@ -387,8 +392,12 @@ def cg_sums(snap, mesh, *, kernel="lucy", width=None, cutoff=None, owned=None,
     if period.any():
         x = wrap_into(x, np.asarray(snap.meta["domain"][0], float), period)
     pre = _prepared(snap, np.ascontiguousarray(x), period)
-    pw, cw, ww = _weights(snap, owned)
-    pw, cw, ww = pw[pre["order"]], cw[pre["co"]], ww[pre["wo"]]
+    if owned is None:       # everything, with weight 1 (kept with the ordering)
+        pw, cw, ww, rows = pre["all"]
+    else:
+        pw, cw, ww = _weights(snap, owned)
+        pw, cw, ww = pw[pre["order"]], cw[pre["co"]], ww[pre["wo"]]
+        rows = [np.flatnonzero(wt).astype(np.int64) for wt in (pw, cw, ww)]
     acc = np.zeros((0, 3))
     use_acc = False
     if derivatives:
@@ -397,12 +406,12 @@ def cg_sums(snap, mesh, *, kernel="lucy", width=None, cutoff=None, owned=None,
     P, glo, h, nb, start, pts = mesh.bins(ker.cutoff, period)
     split, cuts = _cuts(nb, mesh.kept, numba.get_num_threads())
     sums = CGSums(mesh, ker, snap.gravity, derivatives, time=snap.meta.get("time"))
-    rows = [np.flatnonzero(wt).astype(np.int64) for wt in (pw, cw, ww)]
     K.accumulate(sums.buffer, pre["x"], pre["mass"], pre["vol"], pre["v"], acc, use_acc,
                  pre["z"], pre["fab"], pw, pre["ci"], pre["cj"], pre["cp"], pre["cf"], cw,
                  pre["wi"], pre["wp"], pre["wf"], ww, ker.kind, ker.nkept, mesh.kept,
                  ker.cutoff, ker.sd, ker.A, period, mesh.lo, mesh.hi, glo, h, nb, start, pts,
-                 P, split, cuts, bool(derivatives), *rows, mesh.points is None)
+                 P, split, cuts, bool(derivatives), *rows, mesh.points is None,
+                 CHUNKS if sums.buffer.nbytes <= SMALL_BUFFER else 0)
     return sums
 
 
