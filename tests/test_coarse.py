@@ -346,6 +346,7 @@ def test_settled_liggghts_bed_depth_profile_carries_its_weight():
     assert np.abs(szz - overburden)[inside].max() > 10 * np.abs(szz - above)[inside].max()
 
 
+@pytest.mark.slow
 def test_cli_writes_a_profile_a_field_and_a_series(tmp_path):
     import subprocess
     import sys
