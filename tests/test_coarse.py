@@ -429,3 +429,40 @@ def test_fabric_and_coordination_of_two_spheres():
     fab = f.fabric[seen]
     np.testing.assert_allclose(fab[:, 0, 0], 1.0, rtol=1e-14)
     assert np.abs(fab[:, 1:, :]).max() < 1e-14 and np.abs(fab[:, :, 1:]).max() < 1e-14
+
+
+@pytest.mark.slow
+def test_cli_series_and_average_of_frames(tmp_path):
+    """`--frames A:B --pvd` writes one .vti per frame and a ParaView collection; `--average`
+    gives the average of the frames' fields."""
+    import subprocess
+    import sys
+    import xml.etree.ElementTree as ET
+
+    import pandas as pd
+
+    frames = []
+    with sg.FrameWriter(tmp_path / "run.h5") as out:
+        for k in range(3):
+            s = sg.examples.random_assembly(64, seed=k)
+            s = sg.Snapshot(s.particles, s.contacts, s.wall_contacts, gravity=s.gravity,
+                            walls=True, time=0.1 * k, step=100 * k)
+            out.append(s)
+            frames.append(s)
+    lo, hi = frames[0].extent()
+    bounds = ",".join(f"{v:.17g}" for v in (*lo, *hi))
+    base = [sys.executable, "-m", "stressgrid", "cg", str(tmp_path / "run.h5"), "--width",
+            "0.001", "--bounds", bounds, "--frames", "0:3"]
+    r = subprocess.run(base + ["--mesh", "3x3x4", "--pvd", str(tmp_path / "s.pvd")],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    sets = ET.parse(tmp_path / "s.pvd").getroot().findall(".//DataSet")
+    assert [float(d.get("timestep")) for d in sets] == pytest.approx([0.0, 0.1, 0.2])
+    assert all((tmp_path / d.get("file")).exists() for d in sets)
+    r = subprocess.run(base + ["--mesh", "5", "--dims", "z", "--average", "-o",
+                               str(tmp_path / "avg.csv")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    got = pd.read_csv(tmp_path / "avg.csv")
+    ref = np.mean([sg.coarse_grain(s, "lucy", 0.001, mesh=5, dims="z", bounds=(lo, hi))
+                   .contact_stress[0, 0, :, 2, 2] for s in frames], axis=0)
+    np.testing.assert_allclose(got["czz"], ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
