@@ -24,7 +24,8 @@ def full(m):
 def reference(xa, ma, xb, mb):
     """Penetration depth and normal: the minimum over unit n of
     sqrt(nᵀMa n) + sqrt(nᵀMb n) - r·n (the depth along the common normal of the overlapping
-    surfaces), by BFGS with its analytic gradient from several starts, tightly converged."""
+    surfaces), by BFGS with its analytic gradient from four starts (the line of centres and the
+    three axes), tightly converged."""
     A, B, r = full(ma), full(mb), xb - xa
 
     def f(v):
@@ -35,7 +36,7 @@ def reference(xa, ma, xb, mb):
         return val / length, grad
 
     best = None
-    for s in [r] + list(np.eye(3)) + list(-np.eye(3)):
+    for s in [r] + list(np.eye(3)):
         res = minimize(f, s, jac=True, method="BFGS", options={"gtol": 1e-13, "maxiter": 400})
         if best is None or res.fun < best.fun:
             best = res
