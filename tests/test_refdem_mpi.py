@@ -334,17 +334,19 @@ def test_periodic_cells_are_bitwise_independent_of_the_rank_count(tmp_path):
     d = np.abs(ref.x[ref.contact_j] - ref.x[ref.contact_i])
     assert (d[:, 0] > 0.012).sum() + (d[:, 1] > 0.009).sum() > 5
     expect = sg.grid_stress(ref, "bagi", (3, 2, 2), bounds=ref.meta["domain"]).to_frame()
-    got = pd.read_csv(tmp_path / "p3" / "grid_stress.csv")
-    got = got[got["step"] == 2000]
-    for c in ("s_xx", "s_zz", "s_xz", "s_zx", "count"):
-        scale = np.abs(expect[c]).max()
-        np.testing.assert_allclose(got[c].to_numpy(), expect[c].to_numpy(), rtol=1e-9,
-                                   atol=1e-12 * scale)
+    _columns_match(tmp_path / "p3" / "grid_stress.csv", 2000, expect,
+                   ("s_xx", "s_zz", "s_xz", "s_zx", "count"))
     # coarse-graining in the run wraps its kernel across the periodic faces
     expect = sg.coarse_grain(ref, "lucy", 0.004, mesh=(3, 2, 2)).profile()
-    got = pd.read_csv(tmp_path / "p3" / "cg.csv")
-    got = got[got["step"] == 2000]
-    for c in ("density", "sxx", "szz", "sxz", "coordination"):
+    _columns_match(tmp_path / "p3" / "cg.csv", 2000, expect,
+                   ("density", "sxx", "szz", "sxz", "coordination"))
+
+
+def _columns_match(table, step, expect, columns):
+    """The rows of ``table`` (a run's CSV) at ``step`` equal ``expect``'s in ``columns``."""
+    got = pd.read_csv(table)
+    got = got[got["step"] == step]
+    for c in columns:
         scale = np.abs(expect[c]).max()
         np.testing.assert_allclose(got[c].to_numpy(), expect[c].to_numpy(), rtol=1e-9,
                                    atol=1e-12 * scale)

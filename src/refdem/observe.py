@@ -138,9 +138,7 @@ def stress_field(sim, formula=None) -> sg.StressField:
     formula = formula or g.formula
     lo, hi = grid_bounds(sim)
     grid = sg.Grid(lo, hi, g.shape)
-    snap = local_snapshot(sim)
-    owned = np.zeros(snap.n_particles, np.bool_)
-    owned[:sim.state.nown] = True           # the owned particles are the first rows
+    snap, owned = _owned_snapshot(sim)
     ps = sg.partial_sums(snap, grid, formulas=[formula], owned=owned)
     sim.dom.allreduce_sum(ps.buffer)
     return sg.StressField(ps, formula)
@@ -149,9 +147,20 @@ def stress_field(sim, formula=None) -> sg.StressField:
 def grid_rows(sim):
     """The [grid]'s field now as table rows with the step and time (rank 0; [] elsewhere)."""
     field = stress_field(sim)
-    if sim.rank != 0:
-        return []
-    t = field.to_frame()
+    return _rows(sim, field.to_frame) if sim.rank == 0 else []
+
+
+def _owned_snapshot(sim):
+    """This rank's snapshot and the mask of its owned particles (the first rows)."""
+    snap = local_snapshot(sim)
+    owned = np.zeros(snap.n_particles, np.bool_)
+    owned[:sim.state.nown] = True
+    return snap, owned
+
+
+def _rows(sim, table):
+    """``table()`` with the step and time in front, as records."""
+    t = table()
     t.insert(0, "step", sim.step)
     t.insert(1, "time", sim.time)
     return t.to_dict("records")
@@ -169,22 +178,15 @@ def cg_field(sim) -> sg.CGField:
         on = np.asarray(sim.cell.on, bool)
         lo = np.where(on, dlo, lo)
         hi = np.where(on, dhi, hi)
-    snap = local_snapshot(sim)
-    owned = np.zeros(snap.n_particles, np.bool_)
-    owned[:sim.state.nown] = True
+    snap, owned = _owned_snapshot(sim)
     mesh = sg.CGMesh(lo, hi, g.dims, shape=g.shape)
     sums = sg.cg_sums(snap, mesh, kernel=g.kernel, width=g.width, owned=owned)
     sim.dom.allreduce_sum(sums.buffer)
     return sums.field()
 
 
-def cg_rows(sim):
-    """The coarse-grained fields now as table rows with the step and time (rank 0; []
-    elsewhere)."""
-    field = cg_field(sim)
-    if sim.rank != 0:
-        return []
-    t = field.profile()
-    t.insert(0, "step", sim.step)
-    t.insert(1, "time", sim.time)
-    return t.to_dict("records")
+def cg_rows(sim, field=None):
+    """The coarse-grained fields now (``field``, or :func:`cg_field`'s; collective) as table
+    rows with the step and time (rank 0; [] elsewhere)."""
+    field = cg_field(sim) if field is None else field
+    return _rows(sim, field.profile) if sim.rank == 0 else []

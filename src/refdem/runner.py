@@ -192,9 +192,9 @@ class Runner:
             log["grid"].append(observe.grid_rows(sim))
         cg = None
         if sim.case.grid.kernel is not None:
-            if not log["cg"]:
-                log["cg"].append(observe.cg_rows(sim))
             cg = observe.cg_field(sim)
+            if not log["cg"]:
+                log["cg"].append(observe.cg_rows(sim, cg))
         field = sim.stress_field()
         migrated = int(sim.sum_over_ranks([sim.migrated])[0])
         cross = int(sim.sum_over_ranks([sim.cross_pair_steps])[0]) // 2

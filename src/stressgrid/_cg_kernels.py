@@ -20,6 +20,8 @@ import math
 import numba
 import numpy as np
 
+from ._kernels import _wrap    # minimum image on periodic axes, in place
+
 # kernel kinds
 LUCY, GAUSSIAN, HEAVISIDE = 0, 1, 2
 KINDS = {"lucy": LUCY, "gaussian": GAUSSIAN, "heaviside": HEAVISIDE}
@@ -190,14 +192,6 @@ def _image(i, nb, per):
     return i % nb, (i // nb) * per
 
 
-@_jit
-def _min_image(d, period):
-    for ax in range(3):
-        L = period[ax]
-        if L > 0.0:
-            d[ax] -= L * math.floor(d[ax] / L + 0.5)
-
-
 # what an item adds to the points within reach
 POINT_MASS, SEGMENT, WALL_POINT = 0, 1, 2
 
@@ -237,8 +231,8 @@ def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi
                 d[a] = x[i, a] - x[j, a]       # x_i - x_j
                 e[a] = cp[k, a] - x[i, a]      # contact point - x_i
             if periodic:
-                _min_image(d, period)
-                _min_image(e, period)
+                _wrap(d, period)
+                _wrap(e, period)
             if r & 1 == 0:     # x_j' -> contact point
                 ax_, ay_, az_ = x[i, 0] - d[0], x[i, 1] - d[1], x[i, 2] - d[2]
                 lx, ly, lz = e[0] + d[0], e[1] + d[1], e[2] + d[2]
@@ -254,7 +248,7 @@ def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi
             for a in range(3):
                 e[a] = x[i, a] - wp[k, a]
             if periodic:
-                _min_image(e, period)
+                _wrap(e, period)
             ax_, ay_, az_ = x[i, 0] - e[0], x[i, 1] - e[1], x[i, 2] - e[2]
             fx, fy, fz = wf[k, 0], wf[k, 1], wf[k, 2]
             weight = ww[k]
@@ -412,7 +406,7 @@ def particle_contact_terms(n, ci, cj, cp, normal, use_normal, x, period):
             else:
                 for a in range(3):
                     d[a] = cp[k, a] - x[p, a]
-                _min_image(d, period)
+                _wrap(d, period)
             dn2 = d[0] ** 2 + d[1] ** 2 + d[2] ** 2
             if dn2 == 0.0:
                 continue

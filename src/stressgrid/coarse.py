@@ -708,17 +708,14 @@ class CGField:
         cell = float(np.prod(self.mesh.spacing[self.mesh.kept])) * self.mesh.averaged_volume()
         return arr.reshape((-1,) + arr.shape[len(self.mesh.shape):]).sum(axis=0) * cell
 
-    def to_vtk(self, path, overwrite=False):
-        """Write ``.vti`` (point data at the mesh points), for ParaView."""
+    def write(self, path, overwrite=False):
+        """Write ``.vti`` (point data at the mesh points, for ParaView), or :meth:`profile` as
+        ``.csv`` or ``.parquet``, by the suffix."""
         from .output.cg import write_cg
 
         return write_cg(self, path, overwrite)
 
-    def to_table(self, path, overwrite=False):
-        """Write :meth:`profile` as ``.csv`` or ``.parquet``."""
-        from .output.cg import write_cg
-
-        return write_cg(self, path, overwrite)
+    to_vtk = to_table = write
 
     def __repr__(self):
         return (f"CGField({self.kernel}, width={self.width:g} m, dims={self.dims!r}, "
