@@ -60,6 +60,53 @@ def test_fast_path_equals_the_naive_twin_on_ellipsoids(kernel, width, dims):
     assert np.abs(s).max() > 0 and rho.max() > 0
 
 
+
+FIELDS_1D = ("density", "momentum", "contact_stress", "traction", "number_density",
+             "solid_fraction", "coordination_density", "fabric")
+
+
+@pytest.mark.parametrize("kernel,width", [("lucy", 0.9e-3), ("gaussian", 0.35e-3),
+                                          ("heaviside", 0.9e-3)])
+@pytest.mark.parametrize("dims", ["x", "y", "z"])
+def test_profile_pass_equals_the_general_pass(kernel, width, dims):
+    """A profile on a mesh has its own pass (both segments of a contact at once, primitives of
+    the 1-D kernel): every field equals the general pass at the same points to 1e-12, walls
+    included, with averaging bounds that cut through the assembly (paths clipped)."""
+    snap = sg.examples.random_assembly(120, seed=11, ellipsoids=True)
+    lo, hi = snap.extent()
+    lo, hi = lo + 0.7e-3, hi - 0.9e-3       # the slab cuts particles and paths
+    lo[2] -= 0.8e-3                         # and keeps the floor's contacts
+    a = "xyz".index(dims)
+    lo[a], hi[a] = lo[a] - 1e-3, hi[a] + 1e-3
+    f = sg.coarse_grain(snap, kernel, width, mesh=17, bounds=(lo, hi), dims=dims)
+    pts = f.coordinates.reshape(-1, 3)
+    g = sg.coarse_grain(snap, kernel, width, points=pts, bounds=(lo, hi), dims=dims)
+    for name in FIELDS_1D:
+        x, y = getattr(f, name), getattr(g, name)
+        x = x.reshape(y.shape)
+        assert np.array_equal(np.isnan(x), np.isnan(y)), name    # fabric where no particle
+        x, y = np.nan_to_num(x), np.nan_to_num(y)
+        scale = np.abs(y).max()
+        assert scale > 0, name
+        assert np.abs(x - y).max() <= 1e-12 * scale, name
+
+
+def test_periodic_profile_pass_equals_the_replicated_box():
+    """The profile pass on a periodic box (kept axis periodic: images; averaged axes periodic:
+    no clipping) equals the general pass on the 3 x 3 x 3 replica at the same points."""
+    per, rep, L = _periodic_pair()
+    for dims in ("x", "z"):
+        f = sg.coarse_grain(per, "lucy", 1.3e-3, mesh=9, dims=dims)
+        pts = f.coordinates.reshape(-1, 3)
+        lo, hi = np.zeros(3), np.full(3, L)
+        a = "xyz".index(dims)
+        lo[a], hi[a] = -L, 2 * L
+        g = sg.coarse_grain(rep, "lucy", 1.3e-3, points=pts, bounds=(lo, hi), dims=dims)
+        for name in ("density", "momentum", "contact_stress"):
+            x, y = getattr(f, name), getattr(g, name)
+            x = x.reshape(y.shape)
+            assert np.abs(x - y).max() <= 1e-12 * np.abs(y).max(), (dims, name)
+
 def _exact_nodes_1d(snap, c, axis=2):
     """Gauss–Legendre nodes and weights (3 per piece) between every breakpoint of a 1-D Lucy
     profile: the profile is a polynomial of degree <= 5 on each piece, so the rule is exact."""

@@ -192,6 +192,69 @@ def _image(i, nb, per):
     return i % nb, (i // nb) * per
 
 
+@_inline
+def _in_slab(ax_, ay_, az_, lx, ly, lz, k0x, k0y, k0z, px, py, pz, slo, shi):
+    """The part [s1, s2] of the path a + s l, s in [0, 1], inside the averaging slab (on the
+    averaged axes that are not periodic; a point, l = 0: all or nothing). A path with both
+    ends inside is inside, unclipped."""
+    s1, s2 = 0.0, 1.0
+    if not k0x and px <= 0.0 and not (slo[0] <= ax_ <= shi[0]
+                                      and slo[0] <= ax_ + lx <= shi[0]):
+        s1, s2 = _clip(ax_, lx, slo[0], shi[0], s1, s2)
+    if not k0y and py <= 0.0 and not (slo[1] <= ay_ <= shi[1]
+                                      and slo[1] <= ay_ + ly <= shi[1]):
+        s1, s2 = _clip(ay_, ly, slo[1], shi[1], s1, s2)
+    if not k0z and pz <= 0.0 and not (slo[2] <= az_ <= shi[2]
+                                      and slo[2] <= az_ + lz <= shi[2]):
+        s1, s2 = _clip(az_, lz, slo[2], shi[2], s1, s2)
+    return s1, s2
+
+
+@_inline
+def _add_particle(out, p, i, wm, wph, v, vol, z, fab):
+    """Particle i's sums at point p: ``wm`` its mass times weight times kernel, ``wph`` its
+    weight times kernel."""
+    out[p, RHO] += wm
+    for a in range(3):
+        out[p, MOM + a] += wm * v[i, a]
+        for b2 in range(3):
+            out[p, MVV + 3 * a + b2] += wm * v[i, a] * v[i, b2]
+    out[p, NUM] += wph
+    out[p, SOLID] += wph * vol[i]
+    out[p, COORD] += wph * z[i]
+    for a in range(3):
+        for b2 in range(3):
+            out[p, FABRIC + 3 * a + b2] += wph * fab[i, _SYM[a, b2]]
+
+
+@_inline
+def _primitive(kind, t, c, w, A):
+    """∫_0^t phi(u) du of a kernel with one kept axis (t clipped to the support [-c, c])."""
+    t = min(max(t, -c), c)
+    if kind == LUCY:
+        return A * c * _lucy_1d(t / c)
+    if kind == GAUSSIAN:
+        return A * (w * math.sqrt(0.5 * math.pi) * math.erf(t / (math.sqrt(2.0) * w))
+                    - math.exp(-0.5 * c * c / (w * w)) * t)
+    return A * t
+
+
+@_inline
+def _along(kind, u, l, s1, s2, c, w, A):
+    """∫ phi(u - s l) ds from s1 to s2 with one kept axis (u, l: the components along it);
+    :func:`line_integral`'s cases."""
+    span = s2 - s1
+    if l * l * span * span < 1e-12 * c * c:
+        m = 0.5 * (s1 + s2)
+        hs = 0.5 * span * _GL
+        qa = u - (m - hs) * l
+        qb = u - (m + hs) * l
+        return 0.5 * span * (phi(kind, qa * qa, c, w, A) + phi(kind, qb * qb, c, w, A))
+    za = u - s1 * l
+    zb = u - s2 * l
+    return (_primitive(kind, za, c, w, A) - _primitive(kind, zb, c, w, A)) / l
+
+
 # what an item adds to the points within reach
 POINT_MASS, SEGMENT, WALL_POINT = 0, 1, 2
 
@@ -257,18 +320,7 @@ def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi
             else:              # the force at the contact point
                 what = WALL_POINT
                 lx, ly, lz = 0.0, 0.0, 0.0
-        # the part of the path inside the averaging slab (a point: in it or not); a path with
-        # both ends inside is inside
-        s1, s2 = 0.0, 1.0
-        if not k0x and px <= 0.0 and not (slo[0] <= ax_ <= shi[0]
-                                          and slo[0] <= ax_ + lx <= shi[0]):
-            s1, s2 = _clip(ax_, lx, slo[0], shi[0], s1, s2)
-        if not k0y and py <= 0.0 and not (slo[1] <= ay_ <= shi[1]
-                                          and slo[1] <= ay_ + ly <= shi[1]):
-            s1, s2 = _clip(ay_, ly, slo[1], shi[1], s1, s2)
-        if not k0z and pz <= 0.0 and not (slo[2] <= az_ <= shi[2]
-                                          and slo[2] <= az_ + lz <= shi[2]):
-            s1, s2 = _clip(az_, lz, slo[2], shi[2], s1, s2)
+        s1, s2 = _in_slab(ax_, ay_, az_, lx, ly, lz, k0x, k0y, k0z, px, py, pz, slo, shi)
         if s2 < s1 or (what == SEGMENT and s2 == s1):
             continue
         bx0, bx1 = min(ax_ + s1 * lx, ax_ + s2 * lx), max(ax_ + s1 * lx, ax_ + s2 * lx)
@@ -334,17 +386,7 @@ def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi
                             out[p, TRACTION + 2] += weight * ph * fz
                             continue
                         wm = mass[i] * weight * ph
-                        out[p, RHO] += wm
-                        for a in range(3):
-                            out[p, MOM + a] += wm * v[i, a]
-                            for b2 in range(3):
-                                out[p, MVV + 3 * a + b2] += wm * v[i, a] * v[i, b2]
-                        out[p, NUM] += weight * ph
-                        out[p, SOLID] += weight * vol[i] * ph
-                        out[p, COORD] += weight * z[i] * ph
-                        for a in range(3):
-                            for b2 in range(3):
-                                out[p, FABRIC + 3 * a + b2] += weight * fab[i, _SYM[a, b2]] * ph
+                        _add_particle(out, p, i, wm, weight * ph, v, vol, z, fab)
                         if deriv:
                             # ∇phi(r - x_i) = g u; the flux divergence m v (v · ∇phi)
                             g = dphi_over_q(kind, q2, c, w, A) if nkept > 0 else 0.0
@@ -355,10 +397,149 @@ def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi
                                     out[p, MA + a] += wm * acc[i, a]
 
 
+@_inline
+def _wrapped(d, L):
+    """The minimum image of one component (``L`` its period, 0: not periodic)."""
+    if L > 0.0:
+        return d - L * math.floor(d / L + 0.5)
+    return d
+
+
+@_jit
+def _scan_profile(out, ka, x, mass, vol, v, z, fab, pw, ci, cj, cp, cf, cw, wi, wp, wf, ww,
+                  kind, kept, c, w, A, period, slo, shi, glo, h, nb, P, prow, crow, wrow):
+    """:func:`_scan` for a mesh with one kept axis ``ka`` (a profile) and no derivatives: the
+    same sums, with each contact's two segments in one pass over the points they reach and
+    each line integral the difference of the kernel's primitive at the two ends."""
+    k0x, k0y, k0z = kept[0], kept[1], kept[2]
+    px, py, pz = period[0], period[1], period[2]
+    per = period[ka]
+    nbk = nb[ka]
+    gk = glo[ka]
+    hk = h[ka]
+    cc = c * c
+    for r in range(prow.shape[0]):
+        i = prow[r]
+        s1, s2 = _in_slab(x[i, 0], x[i, 1], x[i, 2], 0.0, 0.0, 0.0, k0x, k0y, k0z, px, py, pz,
+                          slo, shi)
+        if s2 < s1:
+            continue
+        xk = x[i, ka]
+        i0, i1 = _bins(xk - c, xk + c, True, per, gk, hk, nbk, True)
+        weight = pw[i]
+        for ii in range(i0, i1 + 1):
+            p, sh = _image(ii, nbk, per)
+            u = P[p, ka] + sh - xk
+            q2 = u * u
+            if q2 >= cc:
+                continue
+            ph = phi(kind, q2, c, w, A)
+            _add_particle(out, p, i, mass[i] * weight * ph, weight * ph, v, vol, z, fab)
+    for r in range(crow.shape[0]):
+        k = crow[r]
+        i = ci[k]
+        j = cj[k]
+        dx = _wrapped(x[i, 0] - x[j, 0], px)      # x_i - x_j
+        dy = _wrapped(x[i, 1] - x[j, 1], py)
+        dz = _wrapped(x[i, 2] - x[j, 2], pz)
+        ex = _wrapped(cp[k, 0] - x[i, 0], px)     # contact point - x_i
+        ey = _wrapped(cp[k, 1] - x[i, 1], py)
+        ez = _wrapped(cp[k, 2] - x[i, 2], pz)
+        # segment 1: x_j' -> contact point (start b, direction l); 2: contact point -> x_i
+        bx, by, bz = x[i, 0] - dx, x[i, 1] - dy, x[i, 2] - dz
+        l1x, l1y, l1z = ex + dx, ey + dy, ez + dz
+        cx, cy, cz = x[i, 0] + ex, x[i, 1] + ey, x[i, 2] + ez
+        a1, b1 = _in_slab(bx, by, bz, l1x, l1y, l1z, k0x, k0y, k0z, px, py, pz, slo, shi)
+        a2, b2 = _in_slab(cx, cy, cz, -ex, -ey, -ez, k0x, k0y, k0z, px, py, pz, slo, shi)
+        use1 = b1 > a1
+        use2 = b2 > a2
+        if not (use1 or use2):
+            continue
+        # along the kept axis
+        bk = bx if ka == 0 else (by if ka == 1 else bz)
+        l1 = l1x if ka == 0 else (l1y if ka == 1 else l1z)
+        ck = cx if ka == 0 else (cy if ka == 1 else cz)
+        l2 = -(ex if ka == 0 else (ey if ka == 1 else ez))
+        lo_ = math.inf
+        hi_ = -math.inf
+        if use1:
+            lo_ = min(lo_, bk + a1 * l1, bk + b1 * l1)
+            hi_ = max(hi_, bk + a1 * l1, bk + b1 * l1)
+        if use2:
+            lo_ = min(lo_, ck + a2 * l2, ck + b2 * l2)
+            hi_ = max(hi_, ck + a2 * l2, ck + b2 * l2)
+        i0, i1 = _bins(lo_ - c, hi_ + c, True, per, gk, hk, nbk, True)
+        mw = -cw[k]
+        fx, fy, fz = mw * cf[k, 0], mw * cf[k, 1], mw * cf[k, 2]
+        for ii in range(i0, i1 + 1):
+            p, sh = _image(ii, nbk, per)
+            pk = P[p, ka] + sh
+            g1 = _along(kind, pk - bk, l1, a1, b1, c, w, A) if use1 else 0.0
+            g2 = _along(kind, pk - ck, l2, a2, b2, c, w, A) if use2 else 0.0
+            if g1 == 0.0 and g2 == 0.0:
+                continue
+            tx = g1 * l1x - g2 * ex
+            ty = g1 * l1y - g2 * ey
+            tz = g1 * l1z - g2 * ez
+            out[p, CONTACT + 0] += fx * tx
+            out[p, CONTACT + 1] += fx * ty
+            out[p, CONTACT + 2] += fx * tz
+            out[p, CONTACT + 3] += fy * tx
+            out[p, CONTACT + 4] += fy * ty
+            out[p, CONTACT + 5] += fy * tz
+            out[p, CONTACT + 6] += fz * tx
+            out[p, CONTACT + 7] += fz * ty
+            out[p, CONTACT + 8] += fz * tz
+    for r in range(wrow.shape[0]):
+        k = wrow[r]
+        i = wi[k]
+        ex = _wrapped(x[i, 0] - wp[k, 0], px)     # x_i - contact point
+        ey = _wrapped(x[i, 1] - wp[k, 1], py)
+        ez = _wrapped(x[i, 2] - wp[k, 2], pz)
+        cx, cy, cz = x[i, 0] - ex, x[i, 1] - ey, x[i, 2] - ez
+        a1, b1 = _in_slab(cx, cy, cz, ex, ey, ez, k0x, k0y, k0z, px, py, pz, slo, shi)
+        pa, pb = _in_slab(cx, cy, cz, 0.0, 0.0, 0.0, k0x, k0y, k0z, px, py, pz, slo, shi)
+        use1 = b1 > a1
+        usep = pb >= pa
+        ck = cx if ka == 0 else (cy if ka == 1 else cz)
+        lk = ex if ka == 0 else (ey if ka == 1 else ez)
+        if use1:
+            lo_ = min(ck + a1 * lk, ck + b1 * lk)
+            hi_ = max(ck + a1 * lk, ck + b1 * lk)
+        elif usep:
+            lo_ = hi_ = ck
+        else:
+            continue
+        i0, i1 = _bins(min(lo_, ck) - c, max(hi_, ck) + c, True, per, gk, hk, nbk, True)
+        weight = ww[k]
+        fx, fy, fz = wf[k, 0], wf[k, 1], wf[k, 2]
+        for ii in range(i0, i1 + 1):
+            p, sh = _image(ii, nbk, per)
+            pk = P[p, ka] + sh
+            if use1:
+                g = -weight * _along(kind, pk - ck, lk, a1, b1, c, w, A)
+                if g != 0.0:
+                    out[p, CONTACT + 0] += g * fx * ex
+                    out[p, CONTACT + 1] += g * fx * ey
+                    out[p, CONTACT + 2] += g * fx * ez
+                    out[p, CONTACT + 3] += g * fy * ex
+                    out[p, CONTACT + 4] += g * fy * ey
+                    out[p, CONTACT + 5] += g * fy * ez
+                    out[p, CONTACT + 6] += g * fz * ex
+                    out[p, CONTACT + 7] += g * fz * ey
+                    out[p, CONTACT + 8] += g * fz * ez
+            u = pk - ck
+            if usep and u * u < cc:
+                ph = weight * phi(kind, u * u, c, w, A)
+                out[p, TRACTION + 0] += ph * fx
+                out[p, TRACTION + 1] += ph * fy
+                out[p, TRACTION + 2] += ph * fz
+
+
 @numba.njit(cache=True, parallel=True)
 def accumulate(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp, wf,
                ww, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start,
-               bin_pts, P, split, cuts, deriv, prow, crow, wrow, mesh_mode, nchunks):
+               bin_pts, P, split, cuts, deriv, prow, crow, wrow, mesh_mode, nchunks, profile):
     """Every particle, contact and wall contact into ``out``.
 
     ``nchunks = 0``: one thread per slab of bins ``[cuts[t], cuts[t + 1])`` along axis
@@ -368,7 +549,8 @@ def accumulate(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, c
     whatever the number of threads. ``prow``/``crow``/``wrow`` list the particles, contacts and
     wall contacts to add (the rows whose weight is not 0, in an order that keeps neighbours
     together, so the buffer rows they touch stay in cache); ``mesh_mode``: each bin is one
-    mesh point at its centre."""
+    mesh point at its centre. ``profile`` >= 0 (with ``nchunks``: a mesh with that one kept
+    axis, no derivatives) takes :func:`_scan_profile`."""
     if nchunks == 0:
         for t in numba.prange(cuts.shape[0] - 1):
             _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp,
@@ -381,6 +563,11 @@ def accumulate(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, c
         p0, p1 = (n_p * t) // nchunks, (n_p * (t + 1)) // nchunks
         c0, c1 = (n_c * t) // nchunks, (n_c * (t + 1)) // nchunks
         w0, w1 = (n_w * t) // nchunks, (n_w * (t + 1)) // nchunks
+        if profile >= 0:
+            _scan_profile(parts[t], profile, x, mass, vol, v, z, fab, pw, ci, cj, cp, cf, cw,
+                          wi, wp, wf, ww, kind, kept, c, w, A, period, slo, shi, glo, h, nb,
+                          P, prow[p0:p1], crow[c0:c1], wrow[w0:w1])
+            continue
         _scan(parts[t], x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp,
               wf, ww, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start,
               bin_pts, P, split, 0, nb[split], deriv, prow[p0:p1], crow[c0:c1], wrow[w0:w1],

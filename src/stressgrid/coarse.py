@@ -406,12 +406,16 @@ def cg_sums(snap, mesh, *, kernel="lucy", width=None, cutoff=None, owned=None,
     P, glo, h, nb, start, pts = mesh.bins(ker.cutoff, period)
     split, cuts = _cuts(nb, mesh.kept, numba.get_num_threads())
     sums = CGSums(mesh, ker, snap.gravity, derivatives, time=snap.meta.get("time"))
+    nchunks = CHUNKS if sums.buffer.nbytes <= SMALL_BUFFER else 0
+    # a profile on a mesh (one kept axis) has its own pass
+    profile = (int(np.flatnonzero(mesh.kept)[0]) if nchunks and ker.nkept == 1
+               and mesh.points is None and not derivatives else -1)
     K.accumulate(sums.buffer, pre["x"], pre["mass"], pre["vol"], pre["v"], acc, use_acc,
                  pre["z"], pre["fab"], pw, pre["ci"], pre["cj"], pre["cp"], pre["cf"], cw,
                  pre["wi"], pre["wp"], pre["wf"], ww, ker.kind, ker.nkept, mesh.kept,
                  ker.cutoff, ker.sd, ker.A, period, mesh.lo, mesh.hi, glo, h, nb, start, pts,
                  P, split, cuts, bool(derivatives), *rows, mesh.points is None,
-                 CHUNKS if sums.buffer.nbytes <= SMALL_BUFFER else 0)
+                 nchunks, profile)
     return sums
 
 
