@@ -344,6 +344,27 @@ def test_sums_of_owned_parts_add_up_and_threads_do_not_change_results():
     assert np.array_equal(one, two)
 
 
+
+def test_slabs_of_a_large_mesh_do_not_change_results():
+    """A buffer too big to copy per chunk is split into slabs of the mesh, one a thread, and a
+    thread skips the blocks of items that cannot reach its slab: bitwise equal to one thread,
+    on a plain and a periodic box, on a mesh and on given points (each buffer over 1 MiB)."""
+    snap = sg.examples.random_assembly(1000, seed=4, ellipsoids=True)
+    lo, hi = snap.extent()
+    per, _, L = _periodic_pair()
+    pts = lo + np.random.default_rng(2).random((3000, 3)) * (hi - lo)
+    cases = [(snap, dict(mesh=sg.CGMesh(lo, hi, "xyz", shape=(16, 15, 14)))),
+             (snap, dict(mesh=sg.CGMesh(lo, hi, "xyz", points=pts))),
+             (per, dict(mesh=sg.CGMesh((0, 0, 0), (L, L, L), "xyz", shape=(15, 15, 15))))]
+    for s, kw in cases:
+        assert kw["mesh"].n_points * sg.coarse.K.NSLOT * 8 > sg.coarse.SMALL_BUFFER
+        with sg.threads(1):
+            one = sg.cg_sums(s, width=1.3e-3, **kw).buffer
+        with sg.threads(2):
+            two = sg.cg_sums(s, width=1.3e-3, **kw).buffer
+        assert np.abs(one[:, sg.coarse.K.CONTACT]).max() > 0
+        assert np.array_equal(one, two)
+
 def test_a_cell_shaped_kernel_converges_to_the_box_formulas():
     """``dims="0"`` with a cell as bounds is the cell-shaped Heaviside kernel: the contact
     stress is -(1/V) Σ f ⊗ (the part of each branch path inside the cell). It tends to the

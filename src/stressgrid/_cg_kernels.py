@@ -41,6 +41,9 @@ FLUX = 40        # divergence of sum m v v phi (3)
 MA = 43          # sum of m a phi (3)
 NSLOT = 46
 
+#: items per block of a slab's scan: blocks that cannot reach a thread's slab are skipped
+BLOCK = 256
+
 _jit = numba.njit(cache=True, nogil=True)
 # scalar helpers of the per-point loop, inlined into it
 _inline = numba.njit(cache=True, nogil=True, inline="always")
@@ -255,6 +258,69 @@ def _along(kind, u, l, s1, s2, c, w, A):
     return (_primitive(kind, za, c, w, A) - _primitive(kind, zb, c, w, A)) / l
 
 
+@_inline
+def _wrapped(d, L):
+    """The minimum image of one component (``L`` its period, 0: not periodic)."""
+    if L > 0.0:
+        return d - L * math.floor(d / L + 0.5)
+    return d
+
+
+@_inline
+def _touches(b0, b1, sl0, sl1, nb, per):
+    """Whether the bins b0..b1 (unwrapped on a periodic axis) meet the slab [sl0, sl1)."""
+    if b1 < b0:
+        return False
+    if per <= 0.0:
+        return b1 >= sl0 and b0 < sl1
+    if b1 - b0 + 1 >= nb:
+        return True
+    w0 = b0 % nb
+    w1 = b1 % nb
+    if w0 <= w1:
+        return w1 >= sl0 and w0 < sl1
+    return w0 < sl1 or w1 >= sl0
+
+
+@numba.njit(cache=True, parallel=True)
+def _block_bins(x, ci, cj, cp, wi, wp, prow, crow, wrow, a, c, per, glo, h, nb, centres, B):
+    """For each block of ``B`` items (in :func:`_scan`'s order) the bins along axis ``a`` that
+    its items may reach: every particle, contact path (x_j', contact point, x_i) and wall path
+    within the cutoff of the block's extent along ``a``. A superset of each item's own bins:
+    clipping to the averaging slab only narrows them."""
+    n_p, n_c, n_w = prow.shape[0], crow.shape[0], wrow.shape[0]
+    n_items = n_p + 2 * n_c + 2 * n_w
+    nblk = (n_items + B - 1) // B
+    blo = np.empty(nblk, np.int64)
+    bhi = np.empty(nblk, np.int64)
+    for blk in numba.prange(nblk):
+        lo = math.inf
+        hi = -math.inf
+        for item in range(blk * B, min(blk * B + B, n_items)):
+            if item < n_p:
+                i = prow[item]
+                t0 = t1 = x[i, a]
+            elif item < n_p + 2 * n_c:
+                k = crow[(item - n_p) >> 1]
+                i = ci[k]
+                xi = x[i, a]
+                xj = xi - _wrapped(xi - x[cj[k], a], per)
+                xc = xi + _wrapped(cp[k, a] - xi, per)
+                t0 = min(xi, xj, xc)
+                t1 = max(xi, xj, xc)
+            else:
+                k = wrow[(item - n_p - 2 * n_c) >> 1]
+                i = wi[k]
+                xi = x[i, a]
+                xc = xi - _wrapped(xi - wp[k, a], per)
+                t0 = min(xi, xc)
+                t1 = max(xi, xc)
+            lo = min(lo, t0)
+            hi = max(hi, t1)
+        blo[blk], bhi[blk] = _bins(lo - c, hi + c, True, per, glo, h, nb, centres)
+    return blo, bhi
+
+
 # what an item adds to the points within reach
 POINT_MASS, SEGMENT, WALL_POINT = 0, 1, 2
 
@@ -262,11 +328,13 @@ POINT_MASS, SEGMENT, WALL_POINT = 0, 1, 2
 @_jit
 def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp, wf, ww,
           kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start, bin_pts, P,
-          split, sl0, sl1, deriv, prow, crow, wrow, mesh_mode):
+          split, sl0, sl1, deriv, prow, crow, wrow, mesh_mode, blo, bhi, B):
     """One pass over the items (particles; each contact's two segments, j -> contact point ->
     i; each wall contact's segment, contact point -> i, and its point force), adding what each
     gives to every point of this slab within the kernel's reach. Everything inside is scalar
-    arithmetic on the arrays: no per-item calls that take arrays."""
+    arithmetic on the arrays: no per-item calls that take arrays. With ``B`` > 0 the items go
+    in blocks of ``B`` whose bins along ``split`` are ``[blo, bhi]`` (:func:`_block_bins`),
+    and blocks that cannot reach the slab are skipped."""
     k0x, k0y, k0z = kept[0], kept[1], kept[2]
     px, py, pz = period[0], period[1], period[2]
     periodic = px > 0.0 or py > 0.0 or pz > 0.0
@@ -277,132 +345,131 @@ def _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi
     n_c = crow.shape[0]
     n_w = wrow.shape[0]
     cc = c * c
-    for item in range(n_p + 2 * n_c + 2 * n_w):
-        what = SEGMENT
-        if item < n_p:
-            i = prow[item]
-            what = POINT_MASS
-            ax_, ay_, az_ = x[i, 0], x[i, 1], x[i, 2]
-            lx, ly, lz = 0.0, 0.0, 0.0
-            weight = pw[i]
-        elif item < n_p + 2 * n_c:
-            r = item - n_p
-            k = crow[r >> 1]
-            i = ci[k]
-            j = cj[k]
-            for a in range(3):
-                d[a] = x[i, a] - x[j, a]       # x_i - x_j
-                e[a] = cp[k, a] - x[i, a]      # contact point - x_i
-            if periodic:
-                _wrap(d, period)
-                _wrap(e, period)
-            if r & 1 == 0:     # x_j' -> contact point
-                ax_, ay_, az_ = x[i, 0] - d[0], x[i, 1] - d[1], x[i, 2] - d[2]
-                lx, ly, lz = e[0] + d[0], e[1] + d[1], e[2] + d[2]
-            else:              # contact point -> x_i
-                ax_, ay_, az_ = x[i, 0] + e[0], x[i, 1] + e[1], x[i, 2] + e[2]
-                lx, ly, lz = -e[0], -e[1], -e[2]
-            fx, fy, fz = cf[k, 0], cf[k, 1], cf[k, 2]
-            weight = cw[k]
-        else:
-            r = item - n_p - 2 * n_c
-            k = wrow[r >> 1]
-            i = wi[k]
-            for a in range(3):
-                e[a] = x[i, a] - wp[k, a]
-            if periodic:
-                _wrap(e, period)
-            ax_, ay_, az_ = x[i, 0] - e[0], x[i, 1] - e[1], x[i, 2] - e[2]
-            fx, fy, fz = wf[k, 0], wf[k, 1], wf[k, 2]
-            weight = ww[k]
-            if r & 1 == 0:     # contact point -> x_i
-                lx, ly, lz = e[0], e[1], e[2]
-            else:              # the force at the contact point
-                what = WALL_POINT
-                lx, ly, lz = 0.0, 0.0, 0.0
-        s1, s2 = _in_slab(ax_, ay_, az_, lx, ly, lz, k0x, k0y, k0z, px, py, pz, slo, shi)
-        if s2 < s1 or (what == SEGMENT and s2 == s1):
+    n_items = n_p + 2 * n_c + 2 * n_w
+    nblk = (n_items + B - 1) // B if B > 0 else 1
+    for blk in range(nblk):
+        if B > 0 and not _touches(blo[blk], bhi[blk], sl0, sl1, nb[split], period[split]):
             continue
-        bx0, bx1 = min(ax_ + s1 * lx, ax_ + s2 * lx), max(ax_ + s1 * lx, ax_ + s2 * lx)
-        by0, by1 = min(ay_ + s1 * ly, ay_ + s2 * ly), max(ay_ + s1 * ly, ay_ + s2 * ly)
-        bz0, bz1 = min(az_ + s1 * lz, az_ + s2 * lz), max(az_ + s1 * lz, az_ + s2 * lz)
-        i0, i1 = _bins(bx0 - c, bx1 + c, k0x, px, glo[0], h[0], nb[0], centres)
-        j0, j1 = _bins(by0 - c, by1 + c, k0y, py, glo[1], h[1], nb[1], centres)
-        q0, q1 = _bins(bz0 - c, bz1 + c, k0z, pz, glo[2], h[2], nb[2], centres)
-        lkx = lx if k0x else 0.0
-        lky = ly if k0y else 0.0
-        lkz = lz if k0z else 0.0
-        for ii in range(i0, i1 + 1):
-            iw, sx = _image(ii, nb[0], px)
-            if split == 0 and (iw < sl0 or iw >= sl1):
+        r0 = blk * B if B > 0 else 0
+        r1 = min(r0 + B, n_items) if B > 0 else n_items
+        for item in range(r0, r1):
+            what = SEGMENT
+            if item < n_p:
+                i = prow[item]
+                what = POINT_MASS
+                ax_, ay_, az_ = x[i, 0], x[i, 1], x[i, 2]
+                lx, ly, lz = 0.0, 0.0, 0.0
+                weight = pw[i]
+            elif item < n_p + 2 * n_c:
+                r = item - n_p
+                k = crow[r >> 1]
+                i = ci[k]
+                j = cj[k]
+                for a in range(3):
+                    d[a] = x[i, a] - x[j, a]       # x_i - x_j
+                    e[a] = cp[k, a] - x[i, a]      # contact point - x_i
+                if periodic:
+                    _wrap(d, period)
+                    _wrap(e, period)
+                if r & 1 == 0:     # x_j' -> contact point
+                    ax_, ay_, az_ = x[i, 0] - d[0], x[i, 1] - d[1], x[i, 2] - d[2]
+                    lx, ly, lz = e[0] + d[0], e[1] + d[1], e[2] + d[2]
+                else:              # contact point -> x_i
+                    ax_, ay_, az_ = x[i, 0] + e[0], x[i, 1] + e[1], x[i, 2] + e[2]
+                    lx, ly, lz = -e[0], -e[1], -e[2]
+                fx, fy, fz = cf[k, 0], cf[k, 1], cf[k, 2]
+                weight = cw[k]
+            else:
+                r = item - n_p - 2 * n_c
+                k = wrow[r >> 1]
+                i = wi[k]
+                for a in range(3):
+                    e[a] = x[i, a] - wp[k, a]
+                if periodic:
+                    _wrap(e, period)
+                ax_, ay_, az_ = x[i, 0] - e[0], x[i, 1] - e[1], x[i, 2] - e[2]
+                fx, fy, fz = wf[k, 0], wf[k, 1], wf[k, 2]
+                weight = ww[k]
+                if r & 1 == 0:     # contact point -> x_i
+                    lx, ly, lz = e[0], e[1], e[2]
+                else:              # the force at the contact point
+                    what = WALL_POINT
+                    lx, ly, lz = 0.0, 0.0, 0.0
+            s1, s2 = _in_slab(ax_, ay_, az_, lx, ly, lz, k0x, k0y, k0z, px, py, pz, slo, shi)
+            if s2 < s1 or (what == SEGMENT and s2 == s1):
                 continue
-            for jj in range(j0, j1 + 1):
-                jw, sy = _image(jj, nb[1], py)
-                if split == 1 and (jw < sl0 or jw >= sl1):
+            bx0, bx1 = min(ax_ + s1 * lx, ax_ + s2 * lx), max(ax_ + s1 * lx, ax_ + s2 * lx)
+            by0, by1 = min(ay_ + s1 * ly, ay_ + s2 * ly), max(ay_ + s1 * ly, ay_ + s2 * ly)
+            bz0, bz1 = min(az_ + s1 * lz, az_ + s2 * lz), max(az_ + s1 * lz, az_ + s2 * lz)
+            i0, i1 = _bins(bx0 - c, bx1 + c, k0x, px, glo[0], h[0], nb[0], centres)
+            j0, j1 = _bins(by0 - c, by1 + c, k0y, py, glo[1], h[1], nb[1], centres)
+            q0, q1 = _bins(bz0 - c, bz1 + c, k0z, pz, glo[2], h[2], nb[2], centres)
+            lkx = lx if k0x else 0.0
+            lky = ly if k0y else 0.0
+            lkz = lz if k0z else 0.0
+            for ii in range(i0, i1 + 1):
+                iw, sx = _image(ii, nb[0], px)
+                if split == 0 and (iw < sl0 or iw >= sl1):
                     continue
-                for kk in range(q0, q1 + 1):
-                    kw, sz = _image(kk, nb[2], pz)
-                    if split == 2 and (kw < sl0 or kw >= sl1):
+                for jj in range(j0, j1 + 1):
+                    jw, sy = _image(jj, nb[1], py)
+                    if split == 1 and (jw < sl0 or jw >= sl1):
                         continue
-                    b = (iw * nb[1] + jw) * nb[2] + kw
-                    for m in range(bin_start[b], bin_start[b + 1]):
-                        p = bin_pts[m]
-                        ux = (P[p, 0] + sx - ax_) if k0x else 0.0
-                        uy = (P[p, 1] + sy - ay_) if k0y else 0.0
-                        uz = (P[p, 2] + sz - az_) if k0z else 0.0
-                        if what == SEGMENT:
-                            val = line_integral(kind, nkept, ux, uy, uz, lkx, lky, lkz, s1,
-                                                s2, c, w, A)
-                            if val != 0.0:
-                                val *= -weight
-                                out[p, CONTACT + 0] += val * fx * lx
-                                out[p, CONTACT + 1] += val * fx * ly
-                                out[p, CONTACT + 2] += val * fx * lz
-                                out[p, CONTACT + 3] += val * fy * lx
-                                out[p, CONTACT + 4] += val * fy * ly
-                                out[p, CONTACT + 5] += val * fy * lz
-                                out[p, CONTACT + 6] += val * fz * lx
-                                out[p, CONTACT + 7] += val * fz * ly
-                                out[p, CONTACT + 8] += val * fz * lz
+                    for kk in range(q0, q1 + 1):
+                        kw, sz = _image(kk, nb[2], pz)
+                        if split == 2 and (kw < sl0 or kw >= sl1):
+                            continue
+                        b = (iw * nb[1] + jw) * nb[2] + kw
+                        for m in range(bin_start[b], bin_start[b + 1]):
+                            p = bin_pts[m]
+                            ux = (P[p, 0] + sx - ax_) if k0x else 0.0
+                            uy = (P[p, 1] + sy - ay_) if k0y else 0.0
+                            uz = (P[p, 2] + sz - az_) if k0z else 0.0
+                            if what == SEGMENT:
+                                val = line_integral(kind, nkept, ux, uy, uz, lkx, lky, lkz, s1,
+                                                    s2, c, w, A)
+                                if val != 0.0:
+                                    val *= -weight
+                                    out[p, CONTACT + 0] += val * fx * lx
+                                    out[p, CONTACT + 1] += val * fx * ly
+                                    out[p, CONTACT + 2] += val * fx * lz
+                                    out[p, CONTACT + 3] += val * fy * lx
+                                    out[p, CONTACT + 4] += val * fy * ly
+                                    out[p, CONTACT + 5] += val * fy * lz
+                                    out[p, CONTACT + 6] += val * fz * lx
+                                    out[p, CONTACT + 7] += val * fz * ly
+                                    out[p, CONTACT + 8] += val * fz * lz
+                                if deriv:
+                                    # the divergence: f (phi(r - end) - phi(r - start))
+                                    qe = ((ux - s2 * lkx) ** 2 + (uy - s2 * lky) ** 2
+                                          + (uz - s2 * lkz) ** 2)
+                                    qs = ((ux - s1 * lkx) ** 2 + (uy - s1 * lky) ** 2
+                                          + (uz - s1 * lkz) ** 2)
+                                    dif = (phi(kind, qe, c, w, A) - phi(kind, qs, c, w, A)
+                                           if nkept > 0 else 0.0)
+                                    out[p, DIVC + 0] += weight * fx * dif
+                                    out[p, DIVC + 1] += weight * fy * dif
+                                    out[p, DIVC + 2] += weight * fz * dif
+                                continue
+                            q2 = ux * ux + uy * uy + uz * uz
+                            if nkept > 0 and q2 >= cc:
+                                continue
+                            ph = phi(kind, q2, c, w, A) if nkept > 0 else 1.0
+                            if what == WALL_POINT:
+                                out[p, TRACTION + 0] += weight * ph * fx
+                                out[p, TRACTION + 1] += weight * ph * fy
+                                out[p, TRACTION + 2] += weight * ph * fz
+                                continue
+                            wm = mass[i] * weight * ph
+                            _add_particle(out, p, i, wm, weight * ph, v, vol, z, fab)
                             if deriv:
-                                # the divergence: f (phi(r - end) - phi(r - start))
-                                qe = ((ux - s2 * lkx) ** 2 + (uy - s2 * lky) ** 2
-                                      + (uz - s2 * lkz) ** 2)
-                                qs = ((ux - s1 * lkx) ** 2 + (uy - s1 * lky) ** 2
-                                      + (uz - s1 * lkz) ** 2)
-                                dif = (phi(kind, qe, c, w, A) - phi(kind, qs, c, w, A)
-                                       if nkept > 0 else 0.0)
-                                out[p, DIVC + 0] += weight * fx * dif
-                                out[p, DIVC + 1] += weight * fy * dif
-                                out[p, DIVC + 2] += weight * fz * dif
-                            continue
-                        q2 = ux * ux + uy * uy + uz * uz
-                        if nkept > 0 and q2 >= cc:
-                            continue
-                        ph = phi(kind, q2, c, w, A) if nkept > 0 else 1.0
-                        if what == WALL_POINT:
-                            out[p, TRACTION + 0] += weight * ph * fx
-                            out[p, TRACTION + 1] += weight * ph * fy
-                            out[p, TRACTION + 2] += weight * ph * fz
-                            continue
-                        wm = mass[i] * weight * ph
-                        _add_particle(out, p, i, wm, weight * ph, v, vol, z, fab)
-                        if deriv:
-                            # ∇phi(r - x_i) = g u; the flux divergence m v (v · ∇phi)
-                            g = dphi_over_q(kind, q2, c, w, A) if nkept > 0 else 0.0
-                            vg = g * (v[i, 0] * ux + v[i, 1] * uy + v[i, 2] * uz)
-                            for a in range(3):
-                                out[p, FLUX + a] += mass[i] * weight * v[i, a] * vg
-                                if use_acc:
-                                    out[p, MA + a] += wm * acc[i, a]
-
-
-@_inline
-def _wrapped(d, L):
-    """The minimum image of one component (``L`` its period, 0: not periodic)."""
-    if L > 0.0:
-        return d - L * math.floor(d / L + 0.5)
-    return d
+                                # ∇phi(r - x_i) = g u; the flux divergence m v (v · ∇phi)
+                                g = dphi_over_q(kind, q2, c, w, A) if nkept > 0 else 0.0
+                                vg = g * (v[i, 0] * ux + v[i, 1] * uy + v[i, 2] * uz)
+                                for a in range(3):
+                                    out[p, FLUX + a] += mass[i] * weight * v[i, a] * vg
+                                    if use_acc:
+                                        out[p, MA + a] += wm * acc[i, a]
 
 
 @_jit
@@ -552,10 +619,18 @@ def accumulate(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, c
     mesh point at its centre. ``profile`` >= 0 (with ``nchunks``: a mesh with that one kept
     axis, no derivatives) takes :func:`_scan_profile`."""
     if nchunks == 0:
-        for t in numba.prange(cuts.shape[0] - 1):
+        nslab = cuts.shape[0] - 1
+        B = BLOCK if nslab > 1 else 0
+        if B > 0:
+            blo, bhi = _block_bins(x, ci, cj, cp, wi, wp, prow, crow, wrow, split, c,
+                                   period[split], glo[split], h[split], nb[split], mesh_mode, B)
+        else:
+            blo = bhi = np.zeros(0, np.int64)
+        for t in numba.prange(nslab):
             _scan(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp,
                   wf, ww, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start,
-                  bin_pts, P, split, cuts[t], cuts[t + 1], deriv, prow, crow, wrow, mesh_mode)
+                  bin_pts, P, split, cuts[t], cuts[t + 1], deriv, prow, crow, wrow, mesh_mode,
+                  blo, bhi, B)
         return
     parts = np.zeros((nchunks,) + out.shape)
     n_p, n_c, n_w = prow.shape[0], crow.shape[0], wrow.shape[0]
@@ -571,7 +646,7 @@ def accumulate(out, x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, c
         _scan(parts[t], x, mass, vol, v, acc, use_acc, z, fab, pw, ci, cj, cp, cf, cw, wi, wp,
               wf, ww, kind, nkept, kept, c, w, A, period, slo, shi, glo, h, nb, bin_start,
               bin_pts, P, split, 0, nb[split], deriv, prow[p0:p1], crow[c0:c1], wrow[w0:w1],
-              mesh_mode)
+              mesh_mode, np.zeros(0, np.int64), np.zeros(0, np.int64), 0)
     for t in range(nchunks):
         out += parts[t]
 
