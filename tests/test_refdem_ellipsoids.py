@@ -21,7 +21,12 @@ def tilt_of_c_axis(q):
     return float(np.degrees(np.arccos(np.clip(abs(r[2, 2]), 0.0, 1.0))))
 
 
-def test_sphere_limit_gives_the_sphere_engines_forces():
+@pytest.mark.parametrize("rolling", [{}, dict(rolling_resistance=0.2,
+                                               rolling_resistance_damping=0.0)])
+def test_sphere_limit_gives_the_sphere_engines_forces(rolling):
+    """Ellipsoids with a = b = c are spheres: the same forces, torques and trajectories, with
+    and without rolling resistance (its springs; the dashpot's moment of inertia is each
+    body's about the contact point, the sphere's about a point one radius away)."""
     rng = np.random.default_rng(8)
     r0 = 1e-3
     idx = np.argwhere(np.ones((4, 4, 4), bool)).astype(float)
@@ -29,7 +34,7 @@ def test_sphere_limit_gives_the_sphere_engines_forces():
     radius = r0 * rng.uniform(0.99, 1.01, len(x))
     v = rng.normal(0, 0.2, x.shape)
     w = rng.normal(0, 20.0, x.shape)
-    mat = dict(ELASTIC, friction=0.5, damping_ratio=0.3)
+    mat = dict(ELASTIC, friction=0.5, damping_ratio=0.3, **rolling)
     box = dict(lo=[0, 0, 0], hi=[0.0085, 0.0085, 0.02], walls=["x-", "y-", "z-"])
     run = dict(dt=1e-6, steps=1)
     spheres = refdem.Simulation.from_state(x, radius, v=v, w=w, material=mat, container=box,
@@ -52,6 +57,8 @@ def test_sphere_limit_gives_the_sphere_engines_forces():
         assert ells.counts[1] == spheres.counts[1] and ells.counts[0] == spheres.counts[0]
     assert walls > 0                                              # and walls
     np.testing.assert_allclose(ells.x, spheres.x, rtol=0, atol=1e-12)
+    if rolling:                                                   # the rolling springs act
+        assert np.abs(ells.pairs.nb_r).max() > 0 and np.abs(ells.state.whist[..., 3:]).max() > 0
 
 
 def test_lone_spinning_ellipsoid_keeps_its_angular_momentum_and_energy():
@@ -174,8 +181,11 @@ def test_deposited_ellipsoid_beds_are_at_rest_with_symmetric_bagi_stress(bed):
 
 @needs_mpi
 def test_ellipsoid_trajectories_do_not_depend_on_the_rank_count(tmp_path):
+    """An agitated bed with rolling resistance (its springs migrate with the particles and
+    ride with the ghosts) gives bitwise the same trajectory on 1, 2 and 3 ranks."""
     case = tmp_path / "agitated.toml"
     case.write_text(BED.format(count=150, ba=0.8, ca=0.6).replace(
+        "rolling_damping = 0.02", "rolling_damping = 0.02\nrolling_resistance = 0.1").replace(
         "until_rest = true\nmax_time = 4.0", "steps = 1500").replace(
         "placement = \"lattice\"", "placement = \"lattice\"\ninitial_speed = 0.5").replace(
         "blocks = [2, 1, 1]", "rebalance_every = 300"))

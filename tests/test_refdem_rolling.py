@@ -1,7 +1,9 @@
-"""Rolling resistance of spheres ([material] rolling_resistance; Ai et al. 2011, model C): a
-sphere on an incline stays put below tan(theta) = mu_r and rolls down at g (sin - mu_r cos) / 1.4
-above it; a sphere rolling on a floor decelerates at mu_r g / 1.4 and stops; a moving bed keeps
-its energy balance; springs survive migration (MPI, in test_refdem_mpi.py) and restarts."""
+"""Rolling resistance ([material] rolling_resistance; Ai et al. 2011, model C): a sphere on an
+incline stays put below tan(theta) = mu_r and rolls down at g (sin - mu_r cos) / 1.4 above it; a
+sphere rolling on a floor decelerates at mu_r g / 1.4 and stops, a spheroid on its side at
+mu_r g (a / b) / 1.4; a moving bed keeps its energy balance; springs survive migration (MPI, in
+test_refdem_mpi.py) and restarts. The sphere limit of ellipsoids with rolling resistance is in
+test_refdem_ellipsoids.py."""
 
 import math
 
@@ -116,12 +118,34 @@ def test_rolling_springs_survive_a_restart_exactly(tmp_path):
     np.testing.assert_array_equal(got.w, ref.w)
 
 
-def test_rolling_resistance_is_for_spheres():
-    case = {"material": dict(youngs_modulus=1e7, poisson_ratio=0.25, density=2650.0,
-                             rolling_resistance=0.1),
-            "particles": {"count": 10, "radius": 0.001, "shape": "ellipsoid",
-                          "region": {"lo": [0, 0, 0], "hi": [0.01, 0.01, 0.01]}},
-            "container": {"lo": [0, 0, 0], "hi": [0.02, 0.02, 0.02]},
-            "run": {"dt": 1e-5, "steps": 10}}
-    with pytest.raises(refdem.ConfigError, match="rolling_resistance.*sphere contacts only"):
-        refdem.from_dict(case)
+def test_a_spheroid_rolling_on_its_side_decelerates_at_mu_r_g_a_over_b_1_4():
+    """A prolate spheroid (a = 3 mm, b = c = 2 mm) lying on a floor rolls about its long axis
+    like a sphere of radius b (I = 2/5 m b²). Its contact's rolling radius is the Hertz radius
+    1 / sqrt(Gaussian curvature) = a, so the couple mu_r a N decelerates it at
+    mu_r g (a / b) / 1.4 until it stops."""
+    from scipy.spatial.transform import Rotation
+
+    a, b, mur, v0 = 3e-3, 2e-3, 0.05, 0.03
+    q = Rotation.from_euler("z", 90, degrees=True).as_quat(scalar_first=True)[None]  # a along y
+    mat = dict(youngs_modulus=1e7, poisson_ratio=0.25, density=2650.0, friction=0.5,
+               damping_ratio=0.5, rolling_resistance=mur)
+    sim = refdem.Simulation.from_state(
+        np.array([[0.05, 0.05, b]]), np.array([a]), v=np.array([[v0, 0.0, 0.0]]),
+        w=np.array([[0.0, v0 / b, 0.0]]), semi=np.array([[a, b, b]]), q=q, material=mat,
+        container={"lo": [0, 0, 0], "hi": [0.5, 0.1, 0.1], "walls": ["z-"]},
+        run={"dt": 1e-6, "steps": 1, "gravity": [0.0, 0.0, -G]}, progress=False)
+    h = history(sim, 40)
+    decel = mur * G * (a / b) / 1.4
+    stop = v0 / decel                                  # 0.057 s
+    rolling = h[(h[:, 0] > 0.01) & (h[:, 0] < stop - 0.01)]
+    acc = np.diff(rolling[:, 1]) / np.diff(rolling[:, 0])
+    np.testing.assert_allclose(acc, -decel, rtol=3e-3)
+    assert abs(h[-1, 1]) < 1e-6 and np.abs(sim.w[0]).max() < 1e-3     # at rest, and stays
+    # without rolling resistance it keeps rolling
+    mat["rolling_resistance"] = 0.0
+    free = refdem.Simulation.from_state(
+        np.array([[0.05, 0.05, b]]), np.array([a]), v=np.array([[v0, 0.0, 0.0]]),
+        w=np.array([[0.0, v0 / b, 0.0]]), semi=np.array([[a, b, b]]), q=q, material=mat,
+        container={"lo": [0, 0, 0], "hi": [0.5, 0.1, 0.1], "walls": ["z-"]},
+        run={"dt": 1e-6, "steps": 1, "gravity": [0.0, 0.0, -G]}, progress=False)
+    assert history(free, 10)[-1, 1] > 0.99 * v0

@@ -30,8 +30,8 @@ class MaterialConfig:
     fixed_hertz_radius: float | None = None   # test option: R* of every ellipsoid contact
     rolling_damping: float = 0.0              # ellipsoids: damping ratio of relative rotation
     local_damping: float = 0.0                # Cundall's local damping coefficient alpha
-    rolling_resistance: float = 0.0           # spheres: coefficient of rolling resistance mu_r
-    rolling_resistance_damping: float = 0.3   # spheres: its damping ratio eta_r
+    rolling_resistance: float = 0.0           # coefficient of rolling resistance mu_r
+    rolling_resistance_damping: float = 0.3   # its damping ratio eta_r
 
 
 @dataclass(frozen=True)
@@ -620,9 +620,6 @@ def from_dict(data: dict, source="<dict>") -> Case:
     walls = _wall_motions(src, top.data.pop("walls", {}), container)
     cell = _cell_motions(src, top.data.pop("cell", {}), container)
     top.done()
-    if material.rolling_resistance > 0 and particles.shape == "ellipsoid":
-        _err(src, "material.rolling_resistance", "applies to sphere contacts only (ellipsoids "
-                                                  "have rolling_damping)")
     if material.rolling_damping > 0 and particles.shape != "ellipsoid":
         _err(src, "material.rolling_damping", "applies to ellipsoid contacts only "
                                                "(particles.shape = \"ellipsoid\")")

@@ -77,8 +77,8 @@ class EllipsoidModel(SphereModel):
     def force_step(self, sim, record):
         st, pl, wl = sim.state, sim.pairs, sim.walls
         KE.force_step(st.x, st.v, st.w, st.M, st.semi, st.radius, st.mass, st.inertia,
-                      sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
-                      st.whist, wl.arrays, st.F, st.T, sim.prm, sim.energy, record, pl.rec,
+                      sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.nb_r,
+                      pl.near, st.whist, wl.arrays, st.F, st.T, sim.prm, sim.energy, record, pl.rec,
                       pl.rec_w, sim.counts, sim.stats, st.shift)
 
     def kick(self, sim, h):
@@ -97,8 +97,8 @@ class EllipsoidModel(SphereModel):
         c, d = sim.cell, sim.dom
         return KS.advance_block_ellipsoids(
             left, st.x, st.v, st.w, st.L, st.q, st.ib, st.M, st.semi, st.radius, st.mass,
-            st.inertia, sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.near,
-            st.whist, wl.arrays, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w,
+            st.inertia, sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.nb_r,
+            pl.near, st.whist, wl.arrays, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w,
             sim.counts, sim.stats, True, sim.step, wl.moving, c.arrays, c.periodic, c.moving,
             c.servo, d.image_src, st.code, st.shift)
 

@@ -22,18 +22,23 @@ each contact adds the couple ``-eta (w_i - w_j)`` on i (and its opposite on j), 
 ``eta = xi_r 2 sqrt(k_n R*² I*)``. Here ``k_n = 2 E* sqrt(R* d)``, and ``I*`` is the pair's
 effective moment of inertia, from each body's mean principal moment. It only opposes relative
 rotation and vanishes at rest, so static states and their stress are the undamped law's.
+
+Rolling resistance (optional, ``[material] rolling_resistance``): the spheres' elastic–plastic
+couple (``physics.hertz_mindlin.rolling``) with the contact's Hertz radius as rolling radius and
+each body's moment of inertia about the contact point; its springs are ``nb_r`` (pairs) and
+``whist[..., 3:6]`` (walls), as for spheres.
 """
 
 import math
 
 from .._numba import njit
 from ..physics.ellipsoid import pair_geometry, rotation, shape_matrix, wall_geometry
-from ..physics.hertz_mindlin import contact
+from ..physics.hertz_mindlin import contact, rolling
 from .spheres import (C_CROSS, C_PAIRS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, P_DT,
-                      P_ESTAR, P_ESTAR_W, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU, P_MU_W,
-                      P_RSTAR, P_RT, P_RT_W, P_XI, P_XIR, P_XIT, add_pair_force,
+                      P_ESTAR, P_ESTAR_W, P_ETAR, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU, P_MU_W,
+                      P_MUR, P_RSTAR, P_RT, P_RT_W, P_XI, P_XIR, P_XIT, add_pair_force,
                       CYLINDER, check_finite, cylinder_plane, damped_pair,
-                      record_contact, wall_sum, weights)
+                      record_contact, wall_rolling, wall_sum, weights)
 
 
 @njit
@@ -146,16 +151,27 @@ def kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, h, dt, x_ref, half2
 
 
 @njit
+def _apart(nb_s, nb_r, k, rolls):
+    """Pair k is not in contact: its springs are cleared."""
+    for a in range(3):
+        nb_s[k, a] = 0.0
+        if rolls:
+            nb_r[k, a] = 0.0
+
+
+@njit
 def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                nb_s, F, T, prm, energy, record, rec, counts, stats, shift):
+                nb_s, nb_r, F, T, prm, energy, record, rec, counts, stats, shift):
     """The ellipsoid version of ``spheres.pair_forces`` (same canonical order; in a periodic
     run the second particle's position and velocity with the two image shifts' difference).
-    ``stats`` accumulates (narrow-phase calls, Newton iterations)."""
+    ``stats`` accumulates (narrow-phase calls, Newton iterations). With rolling resistance
+    (``prm[P_MUR] > 0``) the rolling springs are ``nb_r``."""
     nloc = row_start.shape[0] - 1
     dt = prm[P_DT]
     limit = prm[P_LIMIT] > 0.5
     fixed_r = prm[P_RSTAR]
     xir = prm[P_XIR]
+    rolls = prm[P_MUR] > 0.0
     shifted = shift.shape[0] > 0
     weights(F, T, mass, gravity, nloc)
     npair = 0
@@ -192,9 +208,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
             rsum = radius[i] + radius[j]
             dist2 = b0 * b0 + b1 * b1 + b2 * b2
             if dist2 >= rsum * rsum:
-                nb_s[k, 0] = 0.0
-                nb_s[k, 1] = 0.0
-                nb_s[k, 2] = 0.0
+                _apart(nb_s, nb_r, k, rolls)
                 continue
             # separating-axis test along the centre line: apart when the centres are further
             # apart than the two support distances along it (cheap; spares the narrow phase)
@@ -204,9 +218,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
                    2.0 * (M[j, 1] * b0 * b1 + M[j, 2] * b0 * b2 + M[j, 4] * b1 * b2))
             # h_A(u) + h_B(u) <= |r| with u = r/|r|  <=>  sqrt(ha2) + sqrt(hb2) <= |r|²
             if math.sqrt(ha2) + math.sqrt(hb2) <= dist2:
-                nb_s[k, 0] = 0.0
-                nb_s[k, 1] = 0.0
-                nb_s[k, 2] = 0.0
+                _apart(nb_s, nb_r, k, rolls)
                 continue
             d, n0, n1, n2, c0, c1, c2, rstar, it = pair_geometry(
                 x[i, 0], x[i, 1], x[i, 2], M[i, 0], M[i, 1], M[i, 2], M[i, 3], M[i, 4], M[i, 5],
@@ -215,9 +227,7 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
             stats[0] += 1
             stats[1] += it
             if d <= 0.0:
-                nb_s[k, 0] = 0.0
-                nb_s[k, 1] = 0.0
-                nb_s[k, 2] = 0.0
+                _apart(nb_s, nb_r, k, rolls)
                 continue
             if fixed_r > 0.0:
                 rstar = fixed_r
@@ -269,6 +279,24 @@ def pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, ro
                 T[j, 2] += eta * r2
                 if mine:
                     e_damp += eta * (r0 * r0 + r1 * r1 + r2 * r2) * dt
+            if rolls:
+                # the pair's moment of inertia about the contact, from each body's mean
+                # principal moment and its lever arm to the contact point
+                ir = 1.0 / (1.0 / (inertia[i] + mi * (la0 * la0 + la1 * la1 + la2 * la2))
+                            + 1.0 / (inertia[j] + mj * (lb0 * lb0 + lb1 * lb1 + lb2 * lb2)))
+                t0, t1, t2, r0, r1, r2, ed, ef, ee = rolling(
+                    n0, n1, n2, w[i, 0] - w[j, 0], w[i, 1] - w[j, 1], w[i, 2] - w[j, 2],
+                    nb_r[k, 0], nb_r[k, 1], nb_r[k, 2],
+                    2.0 * prm[P_ESTAR] * math.sqrt(rstar * d), fn, rstar, ir, prm[P_MUR],
+                    prm[P_ETAR], dt, record)
+                nb_r[k, 0] = r0
+                nb_r[k, 1] = r1
+                nb_r[k, 2] = r2
+                add_pair_force(T, i, j, t0, t1, t2)       # the couple on i, its reaction on j
+                if mine:
+                    e_damp += ed
+                    e_fric += ef
+                    e_el += ee
             if record:
                 record_contact(rec, npair, i, j, c0, c1, c2, f0, f1, f2)
             npair += 1
@@ -292,6 +320,7 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
     limit = prm[P_LIMIT] > 0.5
     fixed_r = prm[P_RSTAR]
     xir = prm[P_XIR]
+    rolls = prm[P_MUR] > 0.0
     nwall = 0
     e_el = 0.0
     e_damp = 0.0
@@ -316,9 +345,8 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
                 x[i, 0], x[i, 1], x[i, 2], M[i, 0], M[i, 1], M[i, 2], M[i, 3], M[i, 4], M[i, 5],
                 semi[i, 0] * semi[i, 1] * semi[i, 2], q0, q1, q2, m0, m1, m2)
             if d <= 0.0:
-                whist[i, k, 0] = 0.0
-                whist[i, k, 1] = 0.0
-                whist[i, k, 2] = 0.0
+                for c in range(whist.shape[2]):
+                    whist[i, k, c] = 0.0
                 continue
             if fixed_r > 0.0:
                 rad = fixed_r
@@ -357,6 +385,13 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
                 T[i, 1] -= eta * w[i, 1]
                 T[i, 2] -= eta * w[i, 2]
                 e_damp += eta * (w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2) * dt
+            if rolls:
+                ed, ef, ee = wall_rolling(
+                    whist, T, i, k, -m0, -m1, -m2, w, 2.0 * estar_w * math.sqrt(rad * d), fn, rad,
+                    inertia[i] + mass[i] * (la0 * la0 + la1 * la1 + la2 * la2), prm, record)
+                e_damp += ed
+                e_fric += ef
+                e_el += ee
             if record:
                 record_contact(rec_w, nwall, i, k, c0, c1, c2, f0, f1, f2)
             nwall += 1
@@ -369,11 +404,11 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
 
 @njit
 def force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-               nb_s, near, whist, wa, F, T, prm, energy, record, rec, rec_w, counts,
+               nb_s, nb_r, near, whist, wa, F, T, prm, energy, record, rec, rec_w, counts,
                stats, shift):
     """All forces and torques of the owned ellipsoids; the status in ``counts``."""
     pair_forces(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
-                nb_s, F, T, prm, energy, record, rec, counts, stats, shift)
+                nb_s, nb_r, F, T, prm, energy, record, rec, counts, stats, shift)
     wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, prm, energy, record,
                 rec_w, counts)
     check_finite(F, T, nown, counts)

@@ -601,6 +601,24 @@ def pair_forces(x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, 
 
 
 @njit
+def wall_rolling(whist, T, i, k, n0, n1, n2, w, kn, fn, rr, ir, prm, want_energy):
+    """The rolling resistance of particle i's contact with wall k (normal n, from the particle
+    to the wall; rolling radius ``rr``, moment of inertia about the contact ``ir``): its couple
+    added to ``T[i]``, its spring ``whist[i, k, 3:6]`` updated. Returns the step's energies
+    (damping, friction, elastic)."""
+    t0, t1, t2, r0, r1, r2, ed, ef, ee = rolling(
+        n0, n1, n2, w[i, 0], w[i, 1], w[i, 2], whist[i, k, 3], whist[i, k, 4], whist[i, k, 5],
+        kn, fn, rr, ir, prm[P_MUR], prm[P_ETAR], prm[P_DT], want_energy)
+    whist[i, k, 3] = r0
+    whist[i, k, 4] = r1
+    whist[i, k, 5] = r2
+    T[i, 0] += t0
+    T[i, 1] += t1
+    T[i, 2] += t2
+    return ed, ef, ee
+
+
+@njit
 def wall_forces(x, v, w, radius, mass, inertia, nown, near, whist, wa, F, T, prm, energy, record,
                 rec_w, counts):
     """Contacts of the owned particles with the walls in their masks, added in wall order; a
@@ -672,16 +690,8 @@ def wall_forces(x, v, w, radius, mass, inertia, nown, near, whist, wa, F, T, prm
             T[i, 2] += li * (n0 * f1 - n1 * f0)
             kn = 2.0 * estar_w * math.sqrt(radius[i] * d)
             if rolls:
-                t0, t1, t2, r0, r1, r2, ed, ef, ee = rolling(
-                    n0, n1, n2, w[i, 0], w[i, 1], w[i, 2], whist[i, k, 3], whist[i, k, 4],
-                    whist[i, k, 5], kn, fn, radius[i], inertia[i] + mass[i] * radius[i] ** 2,
-                    prm[P_MUR], prm[P_ETAR], dt, record)
-                whist[i, k, 3] = r0
-                whist[i, k, 4] = r1
-                whist[i, k, 5] = r2
-                T[i, 0] += t0
-                T[i, 1] += t1
-                T[i, 2] += t2
+                ed, ef, ee = wall_rolling(whist, T, i, k, n0, n1, n2, w, kn, fn, radius[i],
+                                          inertia[i] + mass[i] * radius[i] ** 2, prm, record)
                 e_damp += ed
                 e_fric += ef
                 e_el += ee

@@ -92,9 +92,9 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
 
 @njit
 def advance_block_ellipsoids(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gravity,
-                             nown, proc, row_start, nb_j, nb_s, near, whist, wa, F, T, x_ref, prm,
-                             energy, rec, rec_w, counts, stats, record_last, step0, moving, cell,
-                             periodic, cell_moving, servo, img_src, code, shift):
+                             nown, proc, row_start, nb_j, nb_s, nb_r, near, whist, wa, F, T,
+                             x_ref, prm, energy, rec, rec_w, counts, stats, record_last, step0,
+                             moving, cell, periodic, cell_moving, servo, img_src, code, shift):
     """Ellipsoid steps (as :func:`advance_block`)."""
     dt = prm[P_DT]
     skin = prm[P_SKIN]
@@ -113,7 +113,7 @@ def advance_block_ellipsoids(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, i
             KC.copy_rows(img_src, nown, q, M)
         want = (record_last and s == nsteps - 1) or servo
         KE.force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start,
-                      nb_j, nb_s, near, whist, wa, F, T, prm, energy, want, rec, rec_w, counts,
+                      nb_j, nb_s, nb_r, near, whist, wa, F, T, prm, energy, want, rec, rec_w, counts,
                       stats, shift)
         if counts[C_STATUS] != OK:
             return s
