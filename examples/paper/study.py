@@ -44,6 +44,11 @@ PAPER_TABLE2 = {68: (15.1, 8.03e-05), 153: (2.2, 2.33e-03), 600: (2.2, 5.29e-05)
                 3456: (1.7, 2.07e-03)}
 
 
+# the paper's Table 3 RAI (percent): Weber, Bagi, by its assemblies' sizes
+PAPER_TABLE3 = {70: (3.9, 0.28), 180: (30.0, 2.47e-3), 480: (20.3, 3.29e-3),
+                1070: (6.3, 9.05e-3)}
+
+
 def toml(tables):
     """TOML text of {table: {key: value}} (scalars, lists and inline tables)."""
     def value(v):
@@ -102,9 +107,15 @@ def bed(n, side, *, radius=0.0015, E=PAPER_E, dt=PAPER_DT, friction=0.5, wall_fr
         "output": output, "grid": {"shape": list(grid)}})
 
 
+# realisations: every Table 2 size up to 1,536 and every Table 3 size is also run with these
+# lattice seeds (the first realisation is seed 7, the cases without a suffix)
+SEEDS = (11, 12, 13, 14)
+SEEDED2 = (68, 153, 600, 1176, 1536)
+
+
 def table2_case(n, E=PAPER_E, dt=PAPER_DT, **kw):
-    """The case text of the Table 2 bed of n spheres (the 1,536 one in the paper's 3 x 3 x 12 cm
-    box; the lattice fills it from the floor up)."""
+    """The case text of the Table 2 bed of n spheres (the 1,536 one in a 3 x 3 x 12 cm box, our
+    choice: the paper gives no container; the lattice fills it from the floor up)."""
     if n == 1536:
         return bed(n, (0.03, 0.03), E=E, dt=dt, height=0.12, **kw)
     side = round(max(3, round(10 * math.sqrt(n / 1536))) * 0.003, 6)
@@ -118,10 +129,10 @@ TABLE3 = (70, 180, 480, 1070)
 SOFT_DT = 1e-5                         # 0.19 of the smallest Rayleigh time at SOFT_E
 
 
-def table3_case(n, E=SOFT_E, dt=SOFT_DT, max_time=3.0):
+def table3_case(n, E=SOFT_E, dt=SOFT_DT, max_time=3.0, seed=7):
     side = round(max(0.012, 0.03 * math.sqrt(n / 500)), 4)
     return bed(n, (side, side), radius=(0.001, 0.0025), shape="ellipsoid", aspect=(0.8, 0.6),
-               rolling=0.02, E=E, dt=dt, max_time=max_time)
+               rolling=0.02, E=E, dt=dt, max_time=max_time, seed=seed)
 
 
 # Section 9's shapes: sphere (1:1:1), ellipsoid-1 (1:0.8:0.6), -2 (1:0.8:0.4), -3 (1:0.6:0.4),
@@ -142,6 +153,9 @@ def shape_case(kind):
 def cases():
     out = {f"table2-{n}": table2_case(n) for n in TABLE2}
     out.update({f"table3-{n}": table3_case(n) for n in TABLE3})
+    # the other realisations (seeds) of the smaller sizes: table2-68-s11 ...
+    out.update({f"table2-{n}-s{k}": table2_case(n, seed=k) for n in SEEDED2 for k in SEEDS})
+    out.update({f"table3-{n}-s{k}": table3_case(n, seed=k) for n in TABLE3 for k in SEEDS})
     # one ellipsoid bed at the paper's stiffness: the reduction does not change the conclusion
     out["table3-70-stiff"] = table3_case(70, E=PAPER_E, dt=2e-7, max_time=1.5)
     # Table 6 / Fig. 10 / Figs. 17-18: the paper's 7,200-sphere deposition with its 3 x 3 x 4
@@ -244,6 +258,73 @@ def run_case(name, text, force=False, quiet=False):
           f"wall", file=sys.stderr)
 
 
+RESULTS = ROOT / "examples" / "paper" / "results"
+
+
+def expected_wall(name, text):
+    """The wall time (s) a case is expected to take: its last run's, from the committed
+    provenance, or else from its size (1.4e-7 s a sphere-step, 1.2e-6 s an ellipsoid-step, 0.6 s
+    of simulated time to rest)."""
+    import json
+
+    prov = RESULTS / "provenance.json"
+    if prov.exists():
+        known = json.loads(prov.read_text()).get("cases", {}).get(name)
+        if known and known.get("wall_s"):
+            return float(known["wall_s"])
+    c = tomllib.loads(text)
+    n = c["particles"]["count"]
+    per = 1.2e-6 if c["particles"].get("shape") == "ellipsoid" else 1.4e-7
+    return n * per * min(0.6, c["run"].get("max_time", 0.6)) / c["run"]["dt"]
+
+
+def run_many(names, all_cases, jobs, force=False):
+    """Run the cases ``names``, ``jobs`` at a time, each in its own process (a case on several
+    MPI ranks alone), with a progress line every 30 s and after each case: cases done, running,
+    elapsed time and an estimate of the time left (from :func:`expected_wall`)."""
+    import subprocess
+
+    todo = [n for n in names if force or not finished(n)]
+    cost = {n: expected_wall(n, all_cases[n]) for n in todo}
+    running = {}
+    t0 = time.perf_counter()
+    done = 0
+    last = 0.0
+    OUT.mkdir(parents=True, exist_ok=True)
+
+    def line():
+        now = time.perf_counter() - t0
+        left = sum(cost[n] for n in todo) + sum(
+            max(cost[n] - (time.perf_counter() - t), 0.0) for n, (_, t) in running.items())
+        print(f"study: {done}/{done + len(todo) + len(running)} cases done, {len(running)} "
+              f"running, {now / 60:.1f} min elapsed, about {left / max(jobs, 1) / 60:.0f} min "
+              f"left", file=sys.stderr, flush=True)
+
+    while todo or running:
+        for n, (proc, _) in list(running.items()):
+            if proc.poll() is not None:
+                del running[n]
+                done += 1
+                if proc.returncode != 0:
+                    print(f"study: {n} failed (exit {proc.returncode}); see "
+                          f"{OUT / n / 'study.log'}", file=sys.stderr)
+                line()
+        width = sum(MPI_RANKS.get(n, 1) for n in running)
+        while todo and (not running or width + MPI_RANKS.get(todo[0], 1) <= jobs):
+            n = todo.pop(0)
+            (OUT / n).mkdir(parents=True, exist_ok=True)
+            log = open(OUT / n / "study.log", "w")
+            cmd = [sys.executable, str(Path(__file__).resolve()), "--out", str(OUT), "run", n,
+                   "--quiet"] + (["--force"] if force else [])
+            running[n] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT),
+                          time.perf_counter())
+            width += MPI_RANKS.get(n, 1)
+        if time.perf_counter() - last > 30.0:
+            line()
+            last = time.perf_counter()
+        time.sleep(1.0)
+
+
 def finished(name):
     return status(name) in ("at rest", "ran, not at rest")
 
@@ -256,55 +337,6 @@ def run_times(name):
         wall += float(dict(line.split(maxsplit=1) for line in
                            before.read_text().splitlines())["wall_seconds"])
     return float(info["time"]), wall
-
-
-def rai_rows(names_sizes, paper):
-    """Whole-bed Weber, Bagi and Drescher RAI of finished beds (Tables 2 and 3)."""
-    import stressgrid as sg
-
-    rows = []
-    for name, n in names_sizes:
-        if not finished(name):
-            continue
-        snap = sg.read(OUT / name / "final.h5")
-        table = sg.compare(snap, formulas=["weber", "bagi", "drescher"])
-        sim_s, wall_s = run_times(name)
-        rows.append({"case": name, "particles": n, "status": status(name),
-                     "simulated_s": sim_s, "wall_s": wall_s,
-                     "weber_rai_pct": 100 * table.loc["weber", "rai"],
-                     "bagi_rai_pct": 100 * table.loc["bagi", "rai"],
-                     "drescher_rai_pct": 100 * table.loc["drescher", "rai"],
-                     "bagi_szz": table.loc["bagi", "s_zz"], "weber_szz": table.loc["weber", "s_zz"],
-                     "paper_weber_rai_pct": paper[n][0] if n in paper else float("nan"),
-                     "paper_bagi_rai_pct": paper[n][1] if n in paper else float("nan")})
-    return rows
-
-
-def table2_rows():
-    return rai_rows([(f"table2-{n}", n) for n in TABLE2], PAPER_TABLE2)
-
-
-# the paper's Table 3 RAI (percent): Weber, Bagi, by its assemblies' sizes
-PAPER_TABLE3 = {70: (3.9, 0.28), 180: (30.0, 2.47e-3), 480: (20.3, 3.29e-3),
-                1070: (6.3, 9.05e-3)}
-
-
-def table3_rows():
-    return rai_rows([(f"table3-{n}", n) for n in TABLE3] + [("table3-70-stiff", 70)],
-                    PAPER_TABLE3)
-
-
-def print_rai_table(title, rows):
-    print(title)
-    print("| case | particles | Weber RAI % (paper) | Bagi RAI % (paper) | Drescher RAI % | "
-          "Bagi s_zz Pa | state | settled after | run time |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for r in rows:
-        print(f"| {r['case']} | {r['particles']:,} | {r['weber_rai_pct']:.2f} "
-              f"({r['paper_weber_rai_pct']:.3g}) | {r['bagi_rai_pct']:.1e} "
-              f"({r['paper_bagi_rai_pct']:.1e}) | {r['drescher_rai_pct']:.1f} | "
-              f"{r['bagi_szz']:.1f} | {r['status']} | {r['simulated_s']:.3f} s | "
-              f"{r['wall_s']:.0f} s |")
 
 
 def column_tops(snap, lo, hi, shape):
@@ -383,43 +415,8 @@ def bed_measures(name, shape=DOME_GRID):
             "max_overlap": over, "simulated_s": sim_s, "wall_s": wall_s}
 
 
-def print_measures(title, csv, names, shape=DOME_GRID):
-    import pandas as pd
-
-    rows = [bed_measures(n, shape) for n in names if finished(n)]
-    if not rows:
-        return []
-    print(title)
-    print("| case | particles | s_zz Pa | s_yy Pa | K0 | dome ratio | weight on side walls | "
-          "Bagi RAI % | Weber RAI % | max overlap / r | state | simulated | run time |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for r in rows:
-        print(f"| {r['case']} | {r['particles']:,} | {r['s_zz']:.1f} | {r['s_yy']:.1f} | "
-              f"{r['k0']:.3f} | {r['dome']:.3f} | {100 * r['walls']:.1f} % | "
-              f"{r['bagi_rai_pct']:.1e} | "
-              f"{r['weber_rai_pct']:.2f} | {r['max_overlap']:.2e} | {r['status']} | "
-              f"{r['simulated_s']:.3f} s | {r['wall_s']:.0f} s |")
-    pd.DataFrame(rows).to_csv(OUT / csv, index=False)
-    return rows
-
-
 # the paper's Table 4 RAI (percent) on its 1,536 bed
 PAPER_TABLE4 = {"bagi": 0.028, "weber": 5.2, "drescher": 94.7}
-
-
-def table4():
-    import stressgrid as sg
-
-    if not finished("table2-1536"):
-        return
-    table = sg.compare(sg.read(OUT / "table2-1536" / "final.h5"))
-    print("\nTable 4 (the 1,536 bed, every formula; Pa and percent)")
-    print("| formula | s_xx | s_yy | s_zz | s_xz | s_zx | RAI % (paper) |")
-    print("| --- | --- | --- | --- | --- | --- | --- |")
-    for f, r in table.iterrows():
-        paper = PAPER_TABLE4.get(f, "–")
-        print(f"| {f} | {r['s_xx']:.1f} | {r['s_yy']:.1f} | {r['s_zz']:.1f} | {r['s_xz']:.2f} | "
-              f"{r['s_zx']:.2f} | {100 * r['rai']:.3g} ({paper}) |")
 
 
 def table6():
@@ -521,49 +518,453 @@ def pluviation(every=1):
 
 
 def report():
-    import pandas as pd
-
-    OUT.mkdir(parents=True, exist_ok=True)
-    rows = table2_rows()
-    if rows:
-        pd.DataFrame(rows).to_csv(OUT / "table2.csv", index=False)
-        print_rai_table("Table 2 (monodisperse spheres, whole bed; RAI in percent; one core)",
-                        rows)
-    rows = table3_rows()
-    if rows:
-        pd.DataFrame(rows).to_csv(OUT / "table3.csv", index=False)
-        print_rai_table("\nTable 3 (polydisperse ellipsoids 1:0.8:0.6, a = 1.0-2.5 mm; "
-                        f"E = {SOFT_E:g} Pa except the -stiff case)", rows)
-    table4()
+    """The results files (examples/paper/results/) from the finished runs, printed as the
+    document's tables; Tables 6 and 7 (the 7,200 bed) printed when it has run."""
+    write_results()
+    for name, table in _tables(RESULTS).items():
+        try:
+            text = table()
+        except (FileNotFoundError, KeyError):
+            continue
+        print(f"\n{name}\n{text}")
     table6()
     table7()
-    print()
-    print_measures("Stiffness: the 1,536 bed at E = 4.5e10 and at E = 1e7 Pa", "stiffness.csv",
-                   ["table2-1536", "soft-1536"])
-    print()
-    print_measures("Section 9.1-9.2: lift and friction (1,536 spheres, 3 x 3 cm box, E = 1e7)",
-                   "sec9_lift_friction.csv",
-                   ["soft-1536", "sec9-lift", "sec9-no-wall-friction", "sec9-frictionless"])
-    print()
-    print_measures("Section 9.3: shape (a = 2 mm, the solid volume of 400 spheres, 2.4 x 2.4 cm box, "
-                   "E = 1e7)",
-                   "sec9_shape.csv",
-                   [f"sec9-shape-{k}" for k in SHAPES])
-    print()
-    print_measures("Section 8.2: collapse (3,072 spheres from a 3 cm column into a 12 cm box; "
-                   "grid 5 x 1 x 6)", "sec8_collapse.csv", ["sec8-collapse"], shape=(5, 1, 6))
-    t = pluviation() if (OUT / "pluviation.csv").exists() is False else \
-        pd.read_csv(OUT / "pluviation.csv")
-    if t is not None and len(t):
-        print("\nPluviation (3,000 spheres raining into the 3 x 3 cm box): height of the largest "
-              "compression and top of the packed "
-              "layer")
-        print("| t s | z of max compression mm | top of packed layer mm | max compression Pa |")
-        print("| --- | --- | --- | --- |")
-        for _, r in t.iloc[:: max(len(t) // 12, 1)].iterrows():
-            print(f"| {r['time']:.3f} | {1e3 * r['z_max_compression']:.1f} | "
-                  f"{1e3 * r['top_packed']:.1f} | {r['max_compression']:.0f} |")
 
+
+
+# ---------------------------------------------------------------------------- committed results
+# examples/paper/results/: small text files written from the runs by write_results(), each row
+# traceable to a case through provenance.json (the case's sha256, the engine version, the run's
+# status and times); docs/reproduction.md is rendered from them (render_doc).
+FORMULAS = ("weber", "drescher", "bagi", "desaxce", "nicot", "nicot2", "desaxce2")
+
+
+def _family(name):
+    """(family, particles, seed) of a Table 2 / Table 3 case name, else None."""
+    parts = name.split("-")
+    if parts[0] not in ("table2", "table3") or not parts[1].isdigit():
+        return None
+    if len(parts) == 2:
+        return parts[0], int(parts[1]), 7
+    if len(parts) == 3 and parts[2].startswith("s") and parts[2][1:].isdigit():
+        return parts[0], int(parts[1]), int(parts[2][1:])
+    return None
+
+
+def realisation_rows():
+    """Every finished Table 2 / Table 3 bed (each seed): the whole-bed RAI and ||skew||/||s|| of
+    Weber, Bagi and Drescher (origin at the container's corner), Bagi's s_zz and the dome ratio."""
+    import stressgrid as sg
+
+    rows = []
+    for name in cases():
+        fam = _family(name)
+        if fam is None or not finished(name):
+            continue
+        snap = sg.read(OUT / name / "final.h5")
+        t = sg.compare(snap, formulas=["weber", "bagi", "drescher"])
+        row = {"case": name, "family": fam[0], "particles": fam[1], "seed": fam[2],
+               "status": status(name)}
+        for f in ("weber", "bagi", "drescher"):
+            row[f"{f}_rai_pct"] = 100 * t.loc[f, "rai"]
+            row[f"{f}_skew_pct"] = 100 * t.loc[f, "asymmetry"]
+        row["bagi_szz"] = t.loc["bagi", "s_zz"]
+        row["weber_szz"] = t.loc["weber", "s_zz"]
+        row["dome"] = dome_ratio(snap) if fam[0] == "table2" and fam[1] >= 600 else float("nan")
+        row["simulated_s"], row["wall_s"] = run_times(name)
+        rows.append(row)
+    return rows
+
+
+def seeds_summary(rows):
+    """Mean and standard deviation (ddof 1) over the realisations of each size."""
+    import pandas as pd
+
+    t = pd.DataFrame(rows)
+    cols = ["weber_rai_pct", "bagi_rai_pct", "drescher_rai_pct", "weber_skew_pct",
+            "bagi_skew_pct", "drescher_skew_pct", "bagi_szz", "dome"]
+    out = []
+    for (fam, n), g in t.groupby(["family", "particles"]):
+        r = {"family": fam, "particles": n, "realisations": len(g)}
+        for c in cols:
+            r[f"{c}_mean"] = g[c].mean()
+            r[f"{c}_std"] = g[c].std(ddof=1) if len(g) > 1 else float("nan")
+        out.append(r)
+    return out
+
+
+def table4_rows(name="table2-1536"):
+    import stressgrid as sg
+
+    if not finished(name):
+        return []
+    t = sg.compare(sg.read(OUT / name / "final.h5"))
+    return [{"formula": f, **{c: r[c] for c in ("s_xx", "s_yy", "s_zz", "s_xz", "s_zx")},
+             "rai_pct": 100 * r["rai"], "skew_pct": 100 * r["asymmetry"],
+             "paper_rai_pct": PAPER_TABLE4.get(f, float("nan"))} for f, r in t.iterrows()]
+
+
+ORIGIN_CASES = ("table2-68", "table2-153", "table2-1536", "table3-70", "table3-1070")
+
+
+def origin_rows():
+    """Drescher's RAI against its origin o on beds at rest: o at the container's corner, at the
+    middle of the floor, at the particles' horizontal centre of mass; and the identity
+    Drescher - Bagi = (1/V) sum m (a - g) (x) (x - o), its residual over ||Bagi|| with the
+    frame's exact accelerations (round-off) and with a = 0 (what the rest left)."""
+    import numpy as np
+
+    import stressgrid as sg
+
+    rows = []
+    for name in ORIGIN_CASES:
+        if not finished(name):
+            continue
+        snap = sg.read(OUT / name / "final.h5")
+        case = tomllib.loads((OUT / name / "case.toml").read_text())
+        hi = np.asarray(case["container"]["hi"], float)
+        com = snap.mass @ snap.x / snap.mass.sum()
+        lo_e, hi_e = snap.extent()
+        vol = float(np.prod(hi_e - lo_e))
+        bagi = sg.stress(snap, "bagi")
+        acc = sg.kinematics(snap, "data")[0]
+        g = np.asarray(snap.gravity, float)
+        for where, o in (("corner", np.zeros(3)), ("floor middle", np.array([hi[0] / 2, hi[1] / 2, 0.0])),
+                         ("mass centre (x, y)", np.array([com[0], com[1], 0.0]))):
+            t = sg.compare(snap, formulas=["drescher", "desaxce2", "bagi"], origin=tuple(o))
+            d = sg.stress(snap, "drescher", origin=tuple(o), kinematics="data")
+            exact = bagi + np.einsum("p,pa,pb->ab", snap.mass, acc - g, snap.x - o) / vol
+            rest = bagi - np.einsum("p,a,pb->ab", snap.mass, g, snap.x - o) / vol
+            rows.append({"case": name, "origin": where, "ox": o[0], "oy": o[1], "oz": o[2],
+                         "drescher_rai_pct": 100 * t.loc["drescher", "rai"],
+                         "drescher_skew_pct": 100 * t.loc["drescher", "asymmetry"],
+                         "desaxce2_rai_pct": 100 * t.loc["desaxce2", "rai"],
+                         "bagi_rai_pct": 100 * t.loc["bagi", "rai"],
+                         "identity_residual": float(np.abs(d - exact).max() / np.abs(bagi).max()),
+                         "rest_residual": float(np.abs(d - rest).max() / np.abs(bagi).max())})
+    return rows
+
+
+ORIGIN_SCAN = ("table2-1536", "table3-1070")
+
+
+def origin_scan_rows(points=31):
+    """Drescher's RAI and ||skew||/||s|| with the origin moved along x across the floor (y at
+    the middle), on beds at rest: zero skew where o_x is the particles' centre of mass."""
+    import numpy as np
+
+    import stressgrid as sg
+
+    rows = []
+    for name in ORIGIN_SCAN:
+        if not finished(name):
+            continue
+        snap = sg.read(OUT / name / "final.h5")
+        hi = tomllib.loads((OUT / name / "case.toml").read_text())["container"]["hi"]
+        com = snap.mass @ snap.x / snap.mass.sum()
+        for ox in np.linspace(0.0, hi[0], points):
+            t = sg.compare(snap, formulas=["drescher"], origin=(ox, hi[1] / 2, 0.0))
+            rows.append({"case": name, "ox": ox, "com_x": com[0],
+                         "drescher_rai_pct": 100 * t.loc["drescher", "rai"],
+                         "drescher_skew_pct": 100 * t.loc["drescher", "asymmetry"]})
+    return rows
+
+
+def dynamic_rows(name, frames_every=1, origin=(0.0, 0.0, 0.0)):
+    """Every formula through a dynamic case, frame by frame (exact accelerations from the run):
+    time, rms speed, and for each formula s_zz, s_xz, s_zx, RAI and ||skew||/||s|| over the
+    particles' extent; also the largest component difference |Nicot-2 - Bagi| over |Bagi|."""
+    import numpy as np
+
+    import stressgrid as sg
+
+    rows = []
+    path = OUT / name / "frames.h5"
+    if not path.exists():
+        return rows
+    with sg.open(path) as frames:
+        for k, snap in enumerate(frames):
+            if k % frames_every:
+                continue
+            t = sg.compare(snap, origin=origin, kinematics="data")
+            r = {"frame": k, "time": float(snap.meta["time"]),
+                 "rms_speed": float(np.sqrt(np.mean(np.sum(snap.v ** 2, axis=1)))),
+                 "contacts": int(snap.n_contacts)}
+            for f in FORMULAS:
+                r[f"{f}_szz"] = t.loc[f, "s_zz"]
+                r[f"{f}_sxz"] = t.loc[f, "s_xz"]
+                r[f"{f}_szx"] = t.loc[f, "s_zx"]
+                r[f"{f}_rai_pct"] = 100 * t.loc[f, "rai"]
+                r[f"{f}_skew_pct"] = 100 * t.loc[f, "asymmetry"]
+            b = t.loc["bagi", [c for c in t.columns if c.startswith("s_")]].to_numpy(float)
+            n2 = t.loc["nicot2", [c for c in t.columns if c.startswith("s_")]].to_numpy(float)
+            r["nicot2_minus_bagi"] = float(np.abs(n2 - b).max() / max(np.abs(b).max(), 1e-300))
+            rows.append(r)
+    return rows
+
+
+def provenance(names):
+    """Each case's sha256 (of its case file), status and times, with the engine's version."""
+    import hashlib
+    import subprocess
+
+    import refdem
+    import stressgrid as sg
+
+    commit = subprocess.run(["git", "-C", str(ROOT), "describe", "--always", "--dirty"],
+                            capture_output=True, text=True).stdout.strip()
+    out = {"engine": {"refdem": refdem.__version__, "stressgrid": sg.__version__,
+                      "commit": commit}, "cases": {}}
+    for name in names:
+        if not finished(name):
+            continue
+        text = (OUT / name / "case.toml").read_text()
+        sim_s, wall_s = run_times(name)
+        info = info_of(name)
+        out["cases"][name] = {"sha256": hashlib.sha256(text.encode()).hexdigest(),
+                              "status": status(name),
+                              "particles": tomllib.loads(text)["particles"]["count"],
+                              "steps": int(info.get("steps", 0)), "simulated_s": sim_s,
+                              "wall_s": round(wall_s, 1)}
+    return out
+
+
+def write_results():
+    """examples/paper/results/*.csv and provenance.json from the finished runs in out/paper."""
+    import json
+
+    import pandas as pd
+
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    used = set()
+
+    def save(stem, rows, key="case"):
+        if not rows:
+            return
+        pd.DataFrame(rows).to_csv(RESULTS / f"{stem}.csv", index=False, float_format="%.6g")
+        if key in rows[0]:
+            used.update(r[key] for r in rows)
+        print(f"wrote {RESULTS / f'{stem}.csv'} ({len(rows)} rows)")
+
+    real = realisation_rows()
+    save("realisations", real)
+    if real:
+        save("seeds_summary", seeds_summary(real), key="-")
+    rows = table4_rows()
+    save("table4", rows, key="-")
+    if rows:
+        used.add("table2-1536")
+    save("origin", origin_rows())
+    save("origin_scan", origin_scan_rows())
+    groups = {"stiffness": ["table2-1536", "soft-1536"],
+              "sec9_lift_friction": ["soft-1536", "sec9-lift", "sec9-no-wall-friction",
+                                     "sec9-frictionless"],
+              "sec9_shape": [f"sec9-shape-{k}" for k in SHAPES]}
+    for stem, names in groups.items():
+        save(stem, [bed_measures(n) for n in names if finished(n)])
+    if finished("sec8-collapse"):
+        save("sec8_collapse", [bed_measures("sec8-collapse", shape=(5, 1, 6))])
+    for name, stem in ((PLUVIATION, "pluviation_formulas"), ("sec8-collapse",
+                                                             "collapse_formulas")):
+        if finished(name):
+            rows = dynamic_rows(name)
+            save(stem, rows, key="-")
+            if rows:
+                used.add(name)
+    if finished(PLUVIATION):
+        t = pluviation()
+        t.to_csv(RESULTS / "pluviation_profile.csv", index=False, float_format="%.6g")
+        used.add(PLUVIATION)
+    prov = provenance(sorted(used))
+    (RESULTS / "provenance.json").write_text(json.dumps(prov, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {RESULTS / 'provenance.json'} ({len(prov['cases'])} cases)")
+
+
+# ---------------------------------------------------------------------------- the document
+TEMPLATE = ROOT / "examples" / "paper" / "reproduction.md.in"
+DOC = ROOT / "docs" / "reproduction.md"
+
+
+def _csv(results, stem):
+    import pandas as pd
+
+    return pd.read_csv(results / f"{stem}.csv")
+
+
+def _fmt(v, spec):
+    if isinstance(v, float) and math.isnan(v):
+        return "–"
+    if spec.endswith("c"):              # thousands separator for counts: ",c"
+        return f"{int(v):,}"
+    return format(v, spec)
+
+
+def _md(header, rows):
+    out = ["| " + " | ".join(header) + " |", "| " + " | ".join("---" for _ in header) + " |"]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def _rai_table(results, family, paper):
+    t = _csv(results, "realisations")
+    t = t[(t["family"] == family) & (t["seed"] == 7)].sort_values("particles")
+    rows = []
+    for _, r in t.iterrows():
+        n = int(r["particles"])
+        pw, pb = paper.get(n, (float("nan"), float("nan")))
+        rows.append([f"{n:,}", f"{r['weber_rai_pct']:.2f} ({_fmt(pw, '.3g')})",
+                     f"{r['weber_skew_pct']:.2f}", f"{r['bagi_rai_pct']:.1e} ({_fmt(pb, '.1e')})",
+                     f"{r['bagi_skew_pct']:.1e}", f"{r['drescher_rai_pct']:.1f}",
+                     f"{r['drescher_skew_pct']:.1f}", f"{r['bagi_szz']:.1f}", r["status"],
+                     f"{r['simulated_s']:.3f} s", f"{r['wall_s']:.0f} s"])
+    return _md(["particles", "Weber RAI % (paper)", "Weber skew %", "Bagi RAI % (paper)",
+                "Bagi skew %", "Drescher RAI %", "Drescher skew %", "Bagi s_zz Pa", "state",
+                "simulated", "run time"], rows)
+
+
+def _seeds_table(results, family):
+    t = _csv(results, "seeds_summary")
+    t = t[t["family"] == family].sort_values("particles")
+
+    def ms(r, c, spec):
+        return f"{_fmt(r[c + '_mean'], spec)} ± {_fmt(r[c + '_std'], spec)}"
+
+    rows = [[f"{int(r['particles']):,}", f"{int(r['realisations'])}",
+             ms(r, "weber_rai_pct", ".1f"), ms(r, "weber_skew_pct", ".2f"),
+             ms(r, "bagi_rai_pct", ".1e"), ms(r, "drescher_rai_pct", ".0f"),
+             ms(r, "bagi_szz", ".0f")] + ([ms(r, "dome", ".2f")] if family == "table2" else [])
+            for _, r in t.iterrows()]
+    return _md(["particles", "beds", "Weber RAI %", "Weber skew %", "Bagi RAI %",
+                "Drescher RAI %", "Bagi s_zz Pa"] + (["dome ratio"] if family == "table2"
+                                                      else []), rows)
+
+
+def _table4(results):
+    t = _csv(results, "table4")
+    rows = [[r["formula"], f"{r['s_xx']:.1f}", f"{r['s_yy']:.1f}", f"{r['s_zz']:.1f}",
+             f"{r['s_xz']:.2f}", f"{r['s_zx']:.2f}", f"{r['rai_pct']:.3g} "
+             f"({_fmt(r['paper_rai_pct'], '.3g')})", f"{r['skew_pct']:.2g}"]
+            for _, r in t.iterrows()]
+    return _md(["formula", "s_xx", "s_yy", "s_zz", "s_xz", "s_zx", "RAI % (paper)",
+                "skew %"], rows)
+
+
+def _origin_table(results):
+    t = _csv(results, "origin")
+    rows = [[r["case"], r["origin"], f"({1e3 * r['ox']:.1f}, {1e3 * r['oy']:.1f}, "
+             f"{1e3 * r['oz']:.1f})", f"{r['drescher_rai_pct']:.2f}",
+             f"{r['drescher_skew_pct']:.2f}", f"{r['desaxce2_rai_pct']:.1e}",
+             f"{r['bagi_rai_pct']:.1e}", f"{r['identity_residual']:.0e}",
+             f"{r['rest_residual']:.0e}"] for _, r in t.iterrows()]
+    return _md(["case", "origin o", "o (mm)", "Drescher RAI %", "Drescher skew %",
+                "De Saxcé-2 RAI %", "Bagi RAI %", "identity residual", "with a = 0"], rows)
+
+
+def _measures_table(results, stem, label):
+    t = _csv(results, stem)
+    rows = [[label.get(r["case"], r["case"]), f"{int(r['particles']):,}", f"{r['s_zz']:.1f}",
+             f"{r['s_yy']:.1f}", f"{r['k0']:.3f}", f"{r['dome']:.2f}",
+             f"{100 * r['walls']:.1f} %", f"{r['bagi_rai_pct']:.1e}",
+             f"{r['weber_rai_pct']:.2f}", r["status"], f"{r['simulated_s']:.3f} s",
+             f"{r['wall_s']:.0f} s"] for _, r in t.iterrows()]
+    return _md(["case", "particles", "s_zz Pa", "s_yy Pa", "K0", "dome ratio",
+                "weight on side walls", "Bagi RAI %", "Weber RAI %", "state", "simulated",
+                "run time"], rows)
+
+
+def _dynamic_table(results, stem, times):
+    import numpy as np
+
+    t = _csv(results, stem)
+    rows = []
+    for want in times:
+        r = t.iloc[int(np.argmin(np.abs(t["time"].to_numpy() - want)))]
+        rows.append([f"{r['time']:.2f}", f"{r['rms_speed']:.2g}"] +
+                    [f"{r[f + '_szz']:.0f} / {r[f + '_skew_pct']:.2g}" for f in FORMULAS])
+    return _md(["t s", "rms speed m/s"] + [f"{f} s_zz Pa / skew %" for f in FORMULAS], rows)
+
+
+def _pluviation_table(results):
+    t = _csv(results, "pluviation_profile")
+    pick = t.iloc[:: max(len(t) // 10, 1)]
+    rows = [[f"{r['time']:.2f}", f"{1e3 * r['z_max_compression']:.1f}",
+             f"{1e3 * r['top_packed']:.1f}", f"{r['max_compression']:.0f}"]
+            for _, r in pick.iterrows()]
+    return _md(["t s", "z of the largest compression mm", "top of the packed layer mm",
+                "largest compression Pa"], rows)
+
+
+def _runs_table(results):
+    import json
+
+    prov = json.loads((results / "provenance.json").read_text())
+    rows = [[name, f"{c['particles']:,}", c["status"], f"{c['simulated_s']:.3f} s",
+             f"{c['wall_s']:.0f} s", f"`{c['sha256'][:12]}`"]
+            for name, c in sorted(prov["cases"].items())]
+    return _md(["case", "particles", "state", "simulated", "run time", "case sha256"], rows)
+
+
+SHAPE_LABELS = {"sec9-shape-sphere": "sphere 1:1:1", "sec9-shape-e1": "ellipsoid-1 1:0.8:0.6",
+                "sec9-shape-e2": "ellipsoid-2 1:0.8:0.4", "sec9-shape-e3": "ellipsoid-3 1:0.6:0.4"}
+STIFF_LABELS = {"table2-1536": "E = 4.5e10", "soft-1536": "E = 1e7"}
+SEC9_LABELS = {"soft-1536": "base", "sec9-lift": "lift 5 cm",
+               "sec9-no-wall-friction": "no wall friction", "sec9-frictionless": "no friction"}
+
+
+def _tables(results):
+    return {
+        "table2": lambda: _rai_table(results, "table2", PAPER_TABLE2),
+        "table3": lambda: _rai_table(results, "table3", PAPER_TABLE3),
+        "seeds2": lambda: _seeds_table(results, "table2"),
+        "seeds3": lambda: _seeds_table(results, "table3"),
+        "table4": lambda: _table4(results),
+        "origin": lambda: _origin_table(results),
+        "stiffness": lambda: _measures_table(results, "stiffness", STIFF_LABELS),
+        "sec9": lambda: _measures_table(results, "sec9_lift_friction", SEC9_LABELS),
+        "shape": lambda: _measures_table(results, "sec9_shape", SHAPE_LABELS),
+        "collapse": lambda: _measures_table(results, "sec8_collapse", {}),
+        "pluviation": lambda: _pluviation_table(results),
+        "pluviation_formulas": lambda: _dynamic_table(
+            results, "pluviation_formulas", (0.1, 0.2, 0.3, 0.4, 0.6)),
+        "collapse_formulas": lambda: _dynamic_table(
+            results, "collapse_formulas", (0.04, 0.1, 0.2, 0.4, 0.8)),
+        "runs": lambda: _runs_table(results),
+    }
+
+
+def _value(results, stem, key, col, spec, cache):
+    """One number of a results file: the row whose first column is ``key``."""
+    import json
+
+    if stem == "provenance":
+        prov = cache.setdefault("provenance", json.loads(
+            (results / "provenance.json").read_text()))
+        return _fmt(prov["cases"][key][col], spec)
+    t = cache.setdefault(stem, _csv(results, stem))
+    first = t.columns[0]
+    hit = t[t[first].astype(str) == key]
+    if len(hit) != 1:
+        raise KeyError(f"{stem}.csv: {len(hit)} rows with {first} = {key}")
+    return _fmt(hit.iloc[0][col], spec)
+
+
+def render_doc(results=RESULTS, template=TEMPLATE):
+    """docs/reproduction.md from its template and the committed results: ``{{table NAME}}`` is
+    a table, ``{{FILE KEY COLUMN FORMAT}}`` one number (the row of FILE.csv whose first column
+    is KEY; FILE ``provenance`` reads provenance.json)."""
+    import re
+
+    tables = _tables(results)
+    cache = {}
+
+    def sub(m):
+        parts = m.group(1).split()
+        if parts[0] == "table":
+            return tables[parts[1]]()
+        stem, key, col, spec = parts
+        return _value(results, stem, key, col, spec, cache)
+
+    return re.sub(r"\{\{\s*(.+?)\s*\}\}", sub, template.read_text())
 
 FIGURES = ROOT / "docs" / "figures"
 
@@ -608,6 +1009,57 @@ def figures():
     if t is not None and len(t):
         pluviation_figures(t)
     collapse_figure()
+    results_figures()
+
+
+def results_figures(results=RESULTS):
+    """The figures drawn from the committed results alone: every formula through the
+    pluviation and the collapse, and Drescher's asymmetry against its origin."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import pandas as pd
+
+    styles = {"weber": ("C0", "-"), "drescher": ("C1", "-"), "bagi": ("k", "-"),
+              "desaxce": ("C2", "--"), "nicot": ("C3", "-"), "nicot2": ("C4", ":"),
+              "desaxce2": ("C5", "--")}
+    for stem, png, title in (
+            ("pluviation_formulas", "dyn_pluviation_formulas.png",
+             "3,000 spheres raining into a 3 x 3 cm box"),
+            ("collapse_formulas", "dyn_collapse_formulas.png",
+             "3,072 spheres: a column collapsing into a 12 cm box")):
+        if not (results / f"{stem}.csv").exists():
+            continue
+        t = pd.read_csv(results / f"{stem}.csv")
+        fig, (a, b) = plt.subplots(2, 1, figsize=(7, 6.5), dpi=100, sharex=True,
+                                   layout="constrained")
+        for f, (c, ls) in styles.items():
+            a.plot(t["time"], t[f"{f}_szz"], color=c, ls=ls, label=f)
+            b.semilogy(t["time"], t[f"{f}_skew_pct"].clip(lower=1e-14), color=c, ls=ls,
+                       label=f)
+        a.set_ylabel("whole-bed s_zz (Pa)")
+        a.set_title(f"{title}: every formula, frame by frame", fontsize=10)
+        a.legend(ncol=4, fontsize=8)
+        b.set_ylabel("||skew|| / ||s|| (%)")
+        b.set_xlabel("t (s)")
+        fig.savefig(FIGURES / png)
+        plt.close(fig)
+        print(f"wrote docs/figures/{png}")
+    if (results / "origin_scan.csv").exists():
+        t = pd.read_csv(results / "origin_scan.csv")
+        fig, ax = plt.subplots(figsize=(6.5, 4), dpi=100, layout="constrained")
+        for k, (name, g) in enumerate(t.groupby("case", sort=False)):
+            ax.plot(1e3 * g["ox"], g["drescher_skew_pct"], f"C{k}-", label=name)
+            ax.axvline(1e3 * g["com_x"].iloc[0], color=f"C{k}", ls=":", lw=1)
+        ax.set_xlabel("origin o_x (mm); dotted: the bed's centre of mass")
+        ax.set_ylabel("Drescher ||skew|| / ||s|| (%)")
+        ax.set_title("Drescher's asymmetry at rest is the moment of the weight about o",
+                     fontsize=10)
+        ax.legend(fontsize=8)
+        fig.savefig(FIGURES / "drescher_origin.png")
+        plt.close(fig)
+        print("wrote docs/figures/drescher_origin.png")
 
 
 def pluviation_figures(t):
@@ -618,8 +1070,6 @@ def pluviation_figures(t):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
-
-    import stressgrid as sg
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     ax.plot(t["time"], 1e3 * t["top_packed"], "k-", label="top of the packed layer")
@@ -717,17 +1167,23 @@ def collapse_figure():
 
 
 def main(argv=None):
+    global OUT
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=None, help="where the runs go (out/paper)")
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("list")
     p = sub.add_parser("run")
     p.add_argument("names", nargs="+", help="case names, table prefixes (e.g. table2) or 'all'")
     p.add_argument("--force", action="store_true")
     p.add_argument("--quiet", action="store_true")
-    sub.add_parser("report")
+    p.add_argument("--jobs", type=int, default=1, help="cases run side by side (one a core)")
+    sub.add_parser("report", help="the results files from the runs, then the document")
+    sub.add_parser("doc", help="docs/reproduction.md from the committed results")
     sub.add_parser("figures", help="the study's figures into docs/figures")
     sub.add_parser("all", help="run every case (resumable), then report and figures")
     a = ap.parse_args(argv)
+    if a.out is not None:
+        OUT = a.out
     all_cases = cases()
     if a.cmd == "list":
         for name in all_cases:
@@ -739,14 +1195,23 @@ def main(argv=None):
             n == x or (x not in all_cases and n.startswith(x + "-")) for x in names)]
         if not chosen:
             ap.error(f"no case matches {names}; see 'list'")
-        for name in chosen:
-            run_case(name, all_cases[name], force=getattr(a, "force", False),
-                     quiet=getattr(a, "quiet", False))
+        jobs = getattr(a, "jobs", 1) if a.cmd == "run" else 2
+        if jobs > 1 or a.cmd == "all":
+            run_many(chosen, all_cases, jobs, force=getattr(a, "force", False))
+        else:
+            for name in chosen:
+                run_case(name, all_cases[name], force=getattr(a, "force", False),
+                         quiet=getattr(a, "quiet", False))
         if a.cmd == "all":
             report()
             figures()
+            DOC.write_text(render_doc())
+            print(f"wrote {DOC.relative_to(ROOT)}")
     elif a.cmd == "figures":
         figures()
+    elif a.cmd == "doc":
+        DOC.write_text(render_doc())
+        print(f"wrote {DOC.relative_to(ROOT)}")
     else:
         report()
 
