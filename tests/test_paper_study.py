@@ -1,10 +1,13 @@
 """The paper study's two smallest cases of Table 2 and the smallest of Table 3 end to end
 (examples/paper/study.py), checked against the paper's claims: at rest, Bagi's RAI below 0.03 %
-for spheres and 0.3 % for ellipsoids, Weber's above 1 %. Drescher's is far above both; the
-paper's "near 95 %" is measured on its 1,536 bed, and on these narrow sphere columns (origin at
-the container's corner) it is 60-70 % (docs/reproduction.md)."""
+for spheres and 0.3 % for ellipsoids, Weber's above 1 %; Drescher's asymmetry is the moment of
+the weight about its origin (exactly, with the frame's accelerations); Table 4's formulas on a
+small bed; and every formula through a small dynamic deposition: modified Nicot symmetric in
+every frame and equal to Bagi at rest, Bagi not symmetric in motion. The document and the
+committed results are checked in test_paper_results.py."""
 
 import importlib.util
+import json
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +26,7 @@ def study(tmp_path_factory):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     mod.OUT = tmp_path_factory.mktemp("paper")
+    mod.RESULTS = tmp_path_factory.mktemp("results")
     mod.main(["run", "table2-68", "table2-153", "table3-70", "--quiet"])
     return mod
 
@@ -37,8 +41,51 @@ def test_smallest_table2_beds_meet_the_papers_claims(study, n):
     assert table.loc["bagi", "rai"] < 3e-4                  # below 0.03 %
     assert table.loc["weber", "rai"] > 1e-2                 # above 1 %
     assert table.loc["drescher", "rai"] > 0.5               # strongly asymmetric (origin 0)
-    assert table.loc["drescher", "rai"] > table.loc["weber", "rai"]
     assert table.loc["bagi", "s_zz"] < 0
+
+
+def test_drescher_asymmetry_is_the_moment_of_the_weight_about_its_origin(study):
+    """Drescher - Bagi = (1/V) sum m (a - g) (x) (x - o) to round-off with the frame's
+    accelerations; with o at the centre of mass its asymmetry falls to Bagi's scale."""
+    rows = {r["key"]: r for r in study.origin_rows()}
+    for case in ("table2-68", "table2-153", "table3-70"):
+        for where in ("corner", "floor-middle", "mass-centre"):
+            assert rows[f"{case}/{where}"]["identity_residual"] < 1e-12
+        corner, centre = rows[f"{case}/corner"], rows[f"{case}/mass-centre"]
+        assert corner["drescher_skew_pct"] > 1.0
+        assert centre["drescher_skew_pct"] < 1e-3 * corner["drescher_skew_pct"]
+
+
+def test_table4_formulas_on_a_small_bed(study):
+    """At rest: De Saxcé and modified Nicot symmetric to round-off, Weber = Nicot, and De
+    Saxcé = Nicot-2 = Bagi up to what the rest left."""
+    t = {r["formula"]: r for r in study.table4_rows("table2-153")}
+    assert set(t) == set(study.FORMULAS)
+    assert t["desaxce"]["skew_pct"] < 1e-10 and t["nicot2"]["skew_pct"] < 1e-10
+    assert t["weber"]["s_zz"] == pytest.approx(t["nicot"]["s_zz"], rel=1e-6)
+    for f in ("desaxce", "nicot2", "desaxce2"):
+        assert t[f]["s_zz"] == pytest.approx(t["bagi"]["s_zz"], rel=1e-3)
+    assert t["weber"]["skew_pct"] > 100 * t["bagi"]["skew_pct"]
+
+
+def test_every_formula_through_a_dynamic_deposition(study):
+    """68 spheres dropped with a frame every 0.01 s (exact accelerations): modified Nicot is
+    symmetric in every frame and equals Bagi once at rest; Bagi, Weber and Nicot are not
+    symmetric while the bed moves; De Saxcé is Nicot-2 transposed."""
+    text = study.table2_case(68, every=20000)
+    study.run_case("dyn-68", text, quiet=True)
+    rows = study.dynamic_rows("dyn-68")
+    assert len(rows) >= 30
+    assert max(r["nicot2_skew_pct"] for r in rows) < 1e-10
+    assert max(r["desaxce_skew_pct"] for r in rows) < 1e-10
+    moving = [r for r in rows if r["rms_speed"] > 0.05 and r["contacts"] > 10]
+    assert moving
+    for f in ("bagi", "weber", "nicot"):
+        assert max(r[f"{f}_skew_pct"] for r in moving) > 1.0, f
+    for r in rows:
+        assert r["desaxce_sxz"] == pytest.approx(r["nicot2_szx"], rel=1e-9, abs=1e-9)
+    last = rows[-1]
+    assert last["rms_speed"] < 1e-3 and last["nicot2_minus_bagi"] < 1e-3
 
 
 def test_a_finished_case_is_not_rerun_and_the_report_has_it(study, capsys):
@@ -49,7 +96,9 @@ def test_a_finished_case_is_not_rerun_and_the_report_has_it(study, capsys):
     study.main(["report"])
     out = capsys.readouterr().out
     assert "| 68 |" in out and "| 153 |" in out
-    assert (study.OUT / "table2.csv").exists()
+    assert (study.RESULTS / "realisations.csv").exists()
+    assert set(json.loads((study.RESULTS / "provenance.json").read_text())["cases"]) >= {
+        "table2-68", "table2-153", "table3-70"}
 
 
 def test_smallest_table3_bed_meets_the_papers_claims(study):

@@ -544,6 +544,8 @@ def _family(name):
     parts = name.split("-")
     if parts[0] not in ("table2", "table3") or not parts[1].isdigit():
         return None
+    if parts[2:] == ["stiff"]:
+        return parts[0] + "-stiff", int(parts[1]), 7
     if len(parts) == 2:
         return parts[0], int(parts[1]), 7
     if len(parts) == 3 and parts[2].startswith("s") and parts[2][1:].isdigit():
@@ -585,7 +587,7 @@ def seeds_summary(rows):
             "bagi_skew_pct", "drescher_skew_pct", "bagi_szz", "dome"]
     out = []
     for (fam, n), g in t.groupby(["family", "particles"]):
-        r = {"family": fam, "particles": n, "realisations": len(g)}
+        r = {"key": f"{fam}-{n}", "family": fam, "particles": n, "realisations": len(g)}
         for c in cols:
             r[f"{c}_mean"] = g[c].mean()
             r[f"{c}_std"] = g[c].std(ddof=1) if len(g) > 1 else float("nan")
@@ -629,13 +631,15 @@ def origin_rows():
         bagi = sg.stress(snap, "bagi")
         acc = sg.kinematics(snap, "data")[0]
         g = np.asarray(snap.gravity, float)
-        for where, o in (("corner", np.zeros(3)), ("floor middle", np.array([hi[0] / 2, hi[1] / 2, 0.0])),
-                         ("mass centre (x, y)", np.array([com[0], com[1], 0.0]))):
+        for where, o in (("corner", np.zeros(3)),
+                         ("floor-middle", np.array([hi[0] / 2, hi[1] / 2, 0.0])),
+                         ("mass-centre", np.array([com[0], com[1], 0.0]))):
             t = sg.compare(snap, formulas=["drescher", "desaxce2", "bagi"], origin=tuple(o))
             d = sg.stress(snap, "drescher", origin=tuple(o), kinematics="data")
             exact = bagi + np.einsum("p,pa,pb->ab", snap.mass, acc - g, snap.x - o) / vol
             rest = bagi - np.einsum("p,a,pb->ab", snap.mass, g, snap.x - o) / vol
-            rows.append({"case": name, "origin": where, "ox": o[0], "oy": o[1], "oz": o[2],
+            rows.append({"key": f"{name}/{where}", "case": name, "origin": where,
+                         "ox": o[0], "oy": o[1], "oz": o[2],
                          "drescher_rai_pct": 100 * t.loc["drescher", "rai"],
                          "drescher_skew_pct": 100 * t.loc["drescher", "asymmetry"],
                          "desaxce2_rai_pct": 100 * t.loc["desaxce2", "rai"],
@@ -669,6 +673,58 @@ def origin_scan_rows(points=31):
                          "drescher_skew_pct": 100 * t.loc["drescher", "asymmetry"]})
     return rows
 
+
+
+# the panels of the paper's Figs. 23, 27, 28 and 32: the mid-plane slice (y) of a grid with an
+# odd number of cells along y, so the slice is the middle row of cells, through their centres
+PANELS = {
+    "fig23_bottom_gap": (("soft-1536", "sec9-lift"), "zz", (5, 5, 9)),
+    "fig27_friction_szz": (("soft-1536", "sec9-no-wall-friction", "sec9-frictionless"), "zz",
+                           (5, 5, 9)),
+    "fig28_friction_syy": (("soft-1536", "sec9-no-wall-friction", "sec9-frictionless"), "yy",
+                           (5, 5, 9)),
+    "fig32_shape_szz": (tuple(f"sec9-shape-{k}" for k in SHAPES), "zz", (5, 5, 7)),
+}
+
+
+def slice_rows(names, component, shape):
+    """Bagi's ``component`` on the middle y-row of cells of a ``shape`` grid over each bed's
+    particles: one row per cell (case, ix, iz, cell centre x and z, value, particles)."""
+    import stressgrid as sg
+
+    rows = []
+    mid = shape[1] // 2
+    for name in names:
+        if not finished(name):
+            return []
+        snap = sg.read(OUT / name / "final.h5")
+        lo, hi = snap.extent()
+        f = sg.grid_stress(snap, "bagi", shape, bounds=(lo, hi))
+        val = f.component(component)
+        for ix in range(shape[0]):
+            for iz in range(shape[2]):
+                c = f.centers[ix, mid, iz]
+                rows.append({"case": name, "ix": ix, "iz": iz, "x": c[0], "y": c[1],
+                             "z": c[2], "value": val[ix, mid, iz],
+                             "particles": int(f.count[ix, mid, iz])})
+    return rows
+
+
+def deposition_rows(name="table2-1536"):
+    """Fig. 8's data: the bed's energies and the walls' forces through its deposition."""
+    import pandas as pd
+
+    if not finished(name):
+        return []
+    e = pd.read_csv(OUT / name / "energy.csv")
+    w = pd.read_csv(OUT / name / "walls.csv")
+    w["side_fz"] = w["fz"].where(w["wall"] != "z-", 0.0)
+    w["floor_fz"] = w["fz"].where(w["wall"] == "z-", 0.0)
+    walls = w.groupby("step")[["floor_fz", "side_fz"]].sum().reset_index()
+    t = e.merge(walls, on="step", how="left")
+    keep = ["time", "kinetic", "rotational", "elastic", "gravitational", "damping", "friction",
+            "total", "rms_speed", "floor_fz", "side_fz"]
+    return t[keep].to_dict("records")
 
 def dynamic_rows(name, frames_every=1, origin=(0.0, 0.0, 0.0)):
     """Every formula through a dynamic case, frame by frame (exact accelerations from the run):
@@ -756,6 +812,9 @@ def write_results():
         used.add("table2-1536")
     save("origin", origin_rows())
     save("origin_scan", origin_scan_rows())
+    save("fig8_deposition", deposition_rows(), key="-")
+    for stem, (names, comp, shape) in PANELS.items():
+        save(stem, slice_rows(names, comp, shape))
     groups = {"stiffness": ["table2-1536", "soft-1536"],
               "sec9_lift_friction": ["soft-1536", "sec9-lift", "sec9-no-wall-friction",
                                      "sec9-frictionless"],
@@ -807,12 +866,14 @@ def _md(header, rows):
 
 def _rai_table(results, family, paper):
     t = _csv(results, "realisations")
-    t = t[(t["family"] == family) & (t["seed"] == 7)].sort_values("particles")
+    t = t[t["family"].isin([family, family + "-stiff"]) & (t["seed"] == 7)]
+    t = t.sort_values(["family", "particles"])
     rows = []
     for _, r in t.iterrows():
         n = int(r["particles"])
         pw, pb = paper.get(n, (float("nan"), float("nan")))
-        rows.append([f"{n:,}", f"{r['weber_rai_pct']:.2f} ({_fmt(pw, '.3g')})",
+        label = f"{n:,}" + (", E = 4.5e10" if r["family"].endswith("-stiff") else "")
+        rows.append([label, f"{r['weber_rai_pct']:.2f} ({_fmt(pw, '.3g')})",
                      f"{r['weber_skew_pct']:.2f}", f"{r['bagi_rai_pct']:.1e} ({_fmt(pb, '.1e')})",
                      f"{r['bagi_skew_pct']:.1e}", f"{r['drescher_rai_pct']:.1f}",
                      f"{r['drescher_skew_pct']:.1f}", f"{r['bagi_szz']:.1f}", r["status"],
@@ -894,6 +955,28 @@ def _pluviation_table(results):
                 "largest compression Pa"], rows)
 
 
+def _stiff_table(results):
+    """The time a rerun at the paper's stiffness would take: the explicit step scales as
+    E^(-1/2) (the contact's period), so the steps and the wall time grow by sqrt(4.5e10 / E)."""
+    import json
+
+    prov = json.loads((results / "provenance.json").read_text())
+    rows = []
+    total = 0.0
+    for name, c in sorted(prov["cases"].items()):
+        text = cases().get(name)
+        if text is None:
+            continue
+        E = tomllib.loads(text)["material"]["youngs_modulus"]
+        if E >= PAPER_E:
+            continue
+        est = c["wall_s"] * math.sqrt(PAPER_E / E)
+        total += est
+        rows.append([name, f"{E:.0e}", f"{c['wall_s']:.0f} s", f"{est / 3600:.1f} h"])
+    rows.append(["all of them", "", "", f"{total / 3600:.0f} h"])
+    return _md(["case", "E (Pa)", "run time here", "at E = 4.5e10 (estimate)"], rows)
+
+
 def _runs_table(results):
     import json
 
@@ -929,8 +1012,102 @@ def _tables(results):
         "collapse_formulas": lambda: _dynamic_table(
             results, "collapse_formulas", (0.04, 0.1, 0.2, 0.4, 0.8)),
         "runs": lambda: _runs_table(results),
+        "stiff_estimates": lambda: _stiff_table(results),
     }
 
+
+
+def _trend(summary, col):
+    """Whether the mean of ``col`` falls with size beyond the scatter: the smallest size's mean
+    minus the largest's, against their standard deviations added."""
+    t = summary.sort_values("particles")
+    a, b = t.iloc[0], t.iloc[-1]
+    gap = a[col + "_mean"] - b[col + "_mean"]
+    spread = a[col + "_std"] + b[col + "_std"]
+    means = t[col + "_mean"].to_numpy()
+    monotone = bool((means[1:] <= means[:-1]).all())
+    word = ("falls with size beyond the scatter" if gap > spread else
+            "does not fall with size beyond the scatter")
+    return (f"{word} ({int(a['particles']):,}: {a[col + '_mean']:.3g} ± {a[col + '_std']:.2g}; "
+            f"{int(b['particles']):,}: {b[col + '_mean']:.3g} ± {b[col + '_std']:.2g}; the means "
+            f"{'fall' if monotone else 'do not fall'} monotonically)")
+
+
+def _claims(results):
+    """Verdicts the document prints, each computed from the results (so the text cannot claim
+    what the numbers do not show)."""
+    import numpy as np
+
+    def real():
+        return _csv(results, "realisations")
+
+    def summary(fam):
+        t = _csv(results, "seeds_summary")
+        return t[t["family"] == fam]
+
+    def below(fam, col, limit, what):
+        t = real()
+        t = t[t["family"] == fam]
+        worst = t[col].max()
+        return (f"{'holds' if worst < limit else 'does not hold'}: {what} is at most "
+                f"{worst:.2g} % over all {len(t)} beds (limit {limit:g} %)")
+
+    def above(fam, col, limit, what):
+        t = real()
+        t = t[t["family"] == fam]
+        least = t[col].min()
+        return (f"{'holds' if least > limit else 'does not hold'}: {what} is at least "
+                f"{least:.2g} % over all {len(t)} beds (limit {limit:g} %)")
+
+    def dyn(stem):
+        return _csv(results, stem)
+
+    def nicot2_symmetric(stem):
+        t = dyn(stem)
+        worst = t["nicot2_skew_pct"].max()
+        return (f"{'holds' if worst < 1e-6 else 'does not hold'}: its ||skew||/||s|| is at most "
+                f"{worst:.1e} % over {len(t)} frames")
+
+    def nicot2_to_bagi(stem):
+        t = dyn(stem)
+        last = t.iloc[-1]
+        return (f"{'holds' if last['nicot2_minus_bagi'] < 1e-3 else 'does not hold'}: in the "
+                f"last frame (t = {last['time']:.2f} s, rms speed {last['rms_speed']:.1g} m/s) "
+                f"Nicot-2 differs from Bagi by {last['nicot2_minus_bagi']:.1e} of Bagi's "
+                f"largest component")
+
+    def moving_skew(stem, formula):
+        t = dyn(stem)
+        moving = t[t["rms_speed"] > 0.05]
+        k = moving[f"{formula}_skew_pct"].idxmax()
+        return (f"{moving[f'{formula}_skew_pct'].max():.3g} % at t = {t.loc[k, 'time']:.2f} s")
+
+    def pluviation_peak():
+        t = _csv(results, "pluviation_profile")
+        raining = t[(t["rms_speed"] > 0.05) & (t["max_compression"] > 0)]
+        near = (np.abs(raining["z_max_compression"] - raining["top_packed"]) < 0.01).mean()
+        floor = (raining["z_max_compression"] < 0.01).mean()
+        return (f"of the {len(raining)} frames during the rain (rms speed above 0.05 m/s) the "
+                f"largest compression is within 10 mm of the top of the packed layer in "
+                f"{100 * near:.0f} % and within 10 mm of the floor in {100 * floor:.0f} %")
+
+    return {
+        "bagi2": lambda: below("table2", "bagi_rai_pct", 0.03, "Bagi's RAI"),
+        "weber2": lambda: above("table2", "weber_rai_pct", 1.0, "Weber's RAI"),
+        "bagi3": lambda: below("table3", "bagi_rai_pct", 0.3, "Bagi's RAI"),
+        "weber3": lambda: above("table3", "weber_rai_pct", 1.0, "Weber's RAI"),
+        "trend_weber2": lambda: _trend(summary("table2"), "weber_rai_pct"),
+        "trend_weber_skew2": lambda: _trend(summary("table2"), "weber_skew_pct"),
+        "trend_weber3": lambda: _trend(summary("table3"), "weber_rai_pct"),
+        "trend_bagi2": lambda: _trend(summary("table2"), "bagi_rai_pct"),
+        "nicot2_sym_pluviation": lambda: nicot2_symmetric("pluviation_formulas"),
+        "nicot2_sym_collapse": lambda: nicot2_symmetric("collapse_formulas"),
+        "nicot2_bagi_pluviation": lambda: nicot2_to_bagi("pluviation_formulas"),
+        "nicot2_bagi_collapse": lambda: nicot2_to_bagi("collapse_formulas"),
+        **{f"skew_{f}_{stem[:4]}": (lambda f=f, stem=stem: moving_skew(stem, f))
+           for f in FORMULAS for stem in ("pluviation_formulas", "collapse_formulas")},
+        "pluviation_peak": pluviation_peak,
+    }
 
 def _value(results, stem, key, col, spec, cache):
     """One number of a results file: the row whose first column is ``key``."""
@@ -950,17 +1127,21 @@ def _value(results, stem, key, col, spec, cache):
 
 def render_doc(results=RESULTS, template=TEMPLATE):
     """docs/reproduction.md from its template and the committed results: ``{{table NAME}}`` is
-    a table, ``{{FILE KEY COLUMN FORMAT}}`` one number (the row of FILE.csv whose first column
-    is KEY; FILE ``provenance`` reads provenance.json)."""
+    a table, ``{{claim NAME}}`` a verdict computed from the results, ``{{FILE KEY COLUMN
+    FORMAT}}`` one number (the row of FILE.csv whose first column is KEY; FILE ``provenance``
+    reads provenance.json)."""
     import re
 
     tables = _tables(results)
+    claims = _claims(results)
     cache = {}
 
     def sub(m):
         parts = m.group(1).split()
         if parts[0] == "table":
             return tables[parts[1]]()
+        if parts[0] == "claim":
+            return claims[parts[1]]()
         stem, key, col, spec = parts
         return _value(results, stem, key, col, spec, cache)
 
@@ -1001,8 +1182,6 @@ def figures():
               ["--shape", "x".join(map(str, s)), "--slice", "y"]) for s in SWEEP_7K[1:]]
     jobs += [("sec8-collapse", "fig22_collapse_szz_y_zebra.png",
               ["--shape", "20x1x8", "--slice", "y", "--style", "zebra"])]
-    jobs += [(f"sec9-shape-{k}", f"fig27_shape_{k}_szz_y_zebra.png",
-              ["--shape", "4x4x6", "--slice", "y", "--style", "zebra"]) for k in SHAPES]
     for name, png, args in jobs:
         plot(name, png, args)
     t = pluviation()
@@ -1010,6 +1189,44 @@ def figures():
         pluviation_figures(t)
     collapse_figure()
     results_figures()
+
+
+PANEL_LABELS = {"soft-1536": "1,536 spheres, E = 1e7", "sec9-lift": "lifted 5 cm",
+                "sec9-no-wall-friction": "no wall friction", "sec9-frictionless": "no friction",
+                **SHAPE_LABELS}
+
+
+def panel_figure(t, names, component, shape, stem):
+    """Bagi's component on the mid-plane of each case, side by side, one colour scale for all
+    panels (the panels are meant to be compared), one colour bar."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    vmin, vmax = float(t["value"].min()), float(max(t["value"].max(), 0.0))
+    fig, axes = plt.subplots(1, len(names), figsize=(2.6 * len(names) + 1.0, 4.2), dpi=100,
+                             layout="constrained", squeeze=False)
+    for ax, name in zip(axes[0], names):
+        g = t[t["case"] == name]
+        img = np.full((shape[0], shape[2]), np.nan)
+        img[g["ix"].to_numpy(), g["iz"].to_numpy()] = g["value"].to_numpy()
+        dx = np.diff(np.sort(g["x"].unique()))[0]
+        dz = np.diff(np.sort(g["z"].unique()))[0]
+        ext = (1e3 * (g["x"].min() - dx / 2), 1e3 * (g["x"].max() + dx / 2),
+               1e3 * (g["z"].min() - dz / 2), 1e3 * (g["z"].max() + dz / 2))
+        im = ax.imshow(img.T, origin="lower", extent=ext, cmap="viridis_r", vmin=vmin,
+                       vmax=vmax, aspect="equal")
+        ax.set_title(PANEL_LABELS.get(name, name), fontsize=9)
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("z (mm)")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85,
+                 label=f"Bagi s_{component} (Pa); {' x '.join(map(str, shape))} cells, the middle "
+                       f"row in y")
+    fig.savefig(FIGURES / f"{stem}.png")
+    plt.close(fig)
+    print(f"wrote docs/figures/{stem}.png")
 
 
 def results_figures(results=RESULTS):
@@ -1046,6 +1263,30 @@ def results_figures(results=RESULTS):
         fig.savefig(FIGURES / png)
         plt.close(fig)
         print(f"wrote docs/figures/{png}")
+    if (results / "fig8_deposition.csv").exists():
+        t = pd.read_csv(results / "fig8_deposition.csv")
+        fig, (a, b) = plt.subplots(2, 1, figsize=(7, 6), dpi=100, sharex=True,
+                                   layout="constrained")
+        a.plot(t["time"], t["floor_fz"], "k-", label="floor")
+        a.plot(t["time"], t["side_fz"], "C0-", label="side walls (their sum)")
+        a.set_ylabel("vertical wall force (N)")
+        a.legend(fontsize=8)
+        a.set_title("The 1,536 bed (E = 4.5e10 Pa) during its deposition (the paper's Fig. 8)",
+                    fontsize=10)
+        for c, col in zip(("C1", "C2", "C3", "C4", "C5", "k"),
+                          ("kinetic", "rotational", "elastic", "damping", "friction", "total")):
+            b.plot(t["time"], t[col], color=c, label=col)
+        b.plot(t["time"], t["gravitational"] - t["gravitational"].iloc[0], "C6-",
+               label="gravitational (change)")
+        b.set_ylabel("energy (J)")
+        b.set_xlabel("t (s)")
+        b.legend(fontsize=8, ncol=2)
+        fig.savefig(FIGURES / "fig08_deposition_forces_energy.png")
+        plt.close(fig)
+        print("wrote docs/figures/fig08_deposition_forces_energy.png")
+    for stem, (names, comp, shape) in PANELS.items():
+        if (results / f"{stem}.csv").exists():
+            panel_figure(pd.read_csv(results / f"{stem}.csv"), names, comp, shape, stem)
     if (results / "origin_scan.csv").exists():
         t = pd.read_csv(results / "origin_scan.csv")
         fig, ax = plt.subplots(figsize=(6.5, 4), dpi=100, layout="constrained")
@@ -1117,7 +1358,10 @@ def stage_figure(name, wanted, lo, hi, shape, png, vertical):
             if k >= max(wanted):
                 break
     wanted = [k for k in wanted if k in fields]
-    vmin = min(v[1].min() for v in fields.values())
+    # one colour scale for every stage, set by the last (static) one so that its structure
+    # shows; stages that compress more saturate (the colour bar's arrow)
+    vmin = 1.25 * float(fields[wanted[-1]][1].min())
+    transient = min(float(v[1].min()) for v in fields.values()) < vmin
     m = len(wanted)
     if vertical:
         fig, axes = plt.subplots(m, 2, figsize=(9, 1.0 + 1.6 * m), dpi=100, layout="constrained")
@@ -1145,8 +1389,9 @@ def stage_figure(name, wanted, lo, hi, shape, png, vertical):
             a.set_yticks([])
         if not vertical or row == m - 1:
             a.set_xlabel("x (mm)", fontsize=8)
-    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8,
-                 label=f"sigma_zz (Pa), {' x '.join(map(str, shape))} cells")
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, extend="min" if transient else "neither",
+                 label=f"sigma_zz (Pa), {' x '.join(map(str, shape))} cells; the scale of the "
+                       f"last stage")
     fig.savefig(FIGURES / png)
     plt.close(fig)
     print(f"wrote docs/figures/{png}")
