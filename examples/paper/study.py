@@ -46,7 +46,7 @@ PAPER_TABLE2 = {68: (15.1, 8.03e-05), 153: (2.2, 2.33e-03), 600: (2.2, 5.29e-05)
 
 # the paper's Table 3 RAI (percent): Weber, Bagi, by its assemblies' sizes
 PAPER_TABLE3 = {70: (3.9, 0.28), 180: (30.0, 2.47e-3), 480: (20.3, 3.29e-3),
-                1070: (6.3, 9.05e-3)}
+                1070: (6.3, 9.05e-3), 1904: (4.8, 2.23e-2), 2975: (6.3, 2.37e-2)}
 
 
 def toml(tables):
@@ -125,7 +125,8 @@ def table2_case(n, E=PAPER_E, dt=PAPER_DT, **kw):
 # Table 3: polydisperse ellipsoids (semi-axes a in 1.0-2.5 mm, b = 0.8 a, c = 0.6 a: the paper's
 # "ellipsoid-1"), at the reduced stiffness, with the rolling damping ellipsoids need to come to
 # rest (docs/refdem.md); base side grows as sqrt(N) from 3 cm for 500
-TABLE3 = (70, 180, 480, 1070)
+TABLE3 = (70, 180, 480, 1070, 1904, 2975)
+SEEDED3 = (70, 180, 480, 1070)
 SOFT_DT = 1e-5                         # 0.19 of the smallest Rayleigh time at SOFT_E
 
 
@@ -155,7 +156,7 @@ def cases():
     out.update({f"table3-{n}": table3_case(n) for n in TABLE3})
     # the other realisations (seeds) of the smaller sizes: table2-68-s11 ...
     out.update({f"table2-{n}-s{k}": table2_case(n, seed=k) for n in SEEDED2 for k in SEEDS})
-    out.update({f"table3-{n}-s{k}": table3_case(n, seed=k) for n in TABLE3 for k in SEEDS})
+    out.update({f"table3-{n}-s{k}": table3_case(n, seed=k) for n in SEEDED3 for k in SEEDS})
     # one ellipsoid bed at the paper's stiffness: the reduction does not change the conclusion
     out["table3-70-stiff"] = table3_case(70, E=PAPER_E, dt=2e-7, max_time=1.5)
     # Table 6 / Fig. 10 / Figs. 17-18: the paper's 7,200-sphere deposition with its 3 x 3 x 4
@@ -653,8 +654,9 @@ ORIGIN_SCAN = ("table2-1536", "table3-1070")
 
 
 def origin_scan_rows(points=31):
-    """Drescher's RAI and ||skew||/||s|| with the origin moved along x across the floor (y at
-    the middle), on beds at rest: zero skew where o_x is the particles' centre of mass."""
+    """Drescher's RAI and ||skew||/||s|| with the origin moved along x across the floor (o_y
+    at the particles' centre of mass), on beds at rest: the skew vanishes where o_x is the
+    centre of mass too."""
     import numpy as np
 
     import stressgrid as sg
@@ -667,7 +669,7 @@ def origin_scan_rows(points=31):
         hi = tomllib.loads((OUT / name / "case.toml").read_text())["container"]["hi"]
         com = snap.mass @ snap.x / snap.mass.sum()
         for ox in np.linspace(0.0, hi[0], points):
-            t = sg.compare(snap, formulas=["drescher"], origin=(ox, hi[1] / 2, 0.0))
+            t = sg.compare(snap, formulas=["drescher"], origin=(ox, com[1], 0.0))
             rows.append({"case": name, "ox": ox, "com_x": com[0],
                          "drescher_rai_pct": 100 * t.loc["drescher", "rai"],
                          "drescher_skew_pct": 100 * t.loc["drescher", "asymmetry"]})
@@ -873,7 +875,7 @@ def _rai_table(results, family, paper):
         n = int(r["particles"])
         pw, pb = paper.get(n, (float("nan"), float("nan")))
         label = f"{n:,}" + (", E = 4.5e10" if r["family"].endswith("-stiff") else "")
-        rows.append([label, f"{r['weber_rai_pct']:.2f} ({_fmt(pw, '.3g')})",
+        rows.append([label, f"{r['weber_rai_pct']:.2f} ({_fmt(pw, '.1f')})",
                      f"{r['weber_skew_pct']:.2f}", f"{r['bagi_rai_pct']:.1e} ({_fmt(pb, '.1e')})",
                      f"{r['bagi_skew_pct']:.1e}", f"{r['drescher_rai_pct']:.1f}",
                      f"{r['drescher_skew_pct']:.1f}", f"{r['bagi_szz']:.1f}", r["status"],
@@ -888,6 +890,8 @@ def _seeds_table(results, family):
     t = t[t["family"] == family].sort_values("particles")
 
     def ms(r, c, spec):
+        if math.isnan(r[c + "_mean"]):
+            return "–"
         return f"{_fmt(r[c + '_mean'], spec)} ± {_fmt(r[c + '_std'], spec)}"
 
     rows = [[f"{int(r['particles']):,}", f"{int(r['realisations'])}",
@@ -949,7 +953,7 @@ def _pluviation_table(results):
     t = _csv(results, "pluviation_profile")
     pick = t.iloc[:: max(len(t) // 10, 1)]
     rows = [[f"{r['time']:.2f}", f"{1e3 * r['z_max_compression']:.1f}",
-             f"{1e3 * r['top_packed']:.1f}", f"{r['max_compression']:.0f}"]
+             f"{1e3 * r['top_packed']:.1f}", f"{max(r['max_compression'], 0.0):.0f}"]
             for _, r in pick.iterrows()]
     return _md(["t s", "z of the largest compression mm", "top of the packed layer mm",
                 "largest compression Pa"], rows)
@@ -972,8 +976,9 @@ def _stiff_table(results):
             continue
         est = c["wall_s"] * math.sqrt(PAPER_E / E)
         total += est
-        rows.append([name, f"{E:.0e}", f"{c['wall_s']:.0f} s", f"{est / 3600:.1f} h"])
-    rows.append(["all of them", "", "", f"{total / 3600:.0f} h"])
+        if _family(name) is None or _family(name)[2] == 7:      # the other seeds: in the total
+            rows.append([name, f"{E:.0e}", f"{c['wall_s']:.0f} s", f"{est / 3600:.1f} h"])
+    rows.append(["all of them, the other realisations included", "", "", f"{total / 3600:.0f} h"])
     return _md(["case", "E (Pa)", "run time here", "at E = 4.5e10 (estimate)"], rows)
 
 
@@ -1020,7 +1025,7 @@ def _tables(results):
 def _trend(summary, col):
     """Whether the mean of ``col`` falls with size beyond the scatter: the smallest size's mean
     minus the largest's, against their standard deviations added."""
-    t = summary.sort_values("particles")
+    t = summary[summary["realisations"] >= 3].sort_values("particles")
     a, b = t.iloc[0], t.iloc[-1]
     gap = a[col + "_mean"] - b[col + "_mean"]
     spread = a[col + "_std"] + b[col + "_std"]
@@ -1091,6 +1096,41 @@ def _claims(results):
                 f"largest compression is within 10 mm of the top of the packed layer in "
                 f"{100 * near:.0f} % and within 10 mm of the floor in {100 * floor:.0f} %")
 
+    def stiffness_scatter():
+        t = _csv(results, "stiffness").set_index("case")
+        sd = _csv(results, "seeds_summary").set_index("key").loc["table2-1536"]
+        out = []
+        for col, what, spec in (("s_zz", "s_zz", ".1f"), ("dome", "dome ratio", ".2f")):
+            d = abs(t.loc["table2-1536", col] - t.loc["soft-1536", col])
+            std = sd[f"{'bagi_szz' if col == 's_zz' else col}_std"]
+            word = "less" if d < std else "more"
+            out.append(f"the {what} differs by {d:{spec}}, {word} than the standard deviation "
+                       f"of the stiff bed's five realisations ({std:{spec}})")
+        return "; ".join(out)
+
+    def collapse_dome():
+        c = _csv(results, "sec8_collapse").iloc[0]
+        sd = _csv(results, "seeds_summary").set_index("key").loc["table2-1536"]
+        lo = sd["dome_mean"] - sd["dome_std"]
+        return (f"{'holds' if c['dome'] < lo else 'not shown beyond the scatter'}: the "
+                f"collapse's dome ratio is "
+                f"{c['dome']:.2f} against {sd['dome_mean']:.2f} ± {sd['dome_std']:.2f} for the "
+                f"narrow 1,536 beds (five realisations), and its end walls carry "
+                f"{100 * c['walls']:.1f} % of the weight")
+
+    def energy_total():
+        t = _csv(results, "fig8_deposition")
+        released = t["gravitational"].iloc[0] - t["gravitational"].min()
+        drift = t["total"].max() - t["total"].min()
+        return (f"the total varies by {100 * drift / released:.2g} % of the gravitational "
+                f"energy released ({released:.3g} J)")
+
+    def desaxce2_origin():
+        t = _csv(results, "origin")
+        d, b = t["desaxce2_rai_pct"], t["bagi_rai_pct"]
+        return (f"Over these beds and origins its RAI is {d.min():.2g} to {d.max():.2g} %, "
+                f"against Bagi's {b.min():.2g} to {b.max():.2g} %")
+
     return {
         "bagi2": lambda: below("table2", "bagi_rai_pct", 0.03, "Bagi's RAI"),
         "weber2": lambda: above("table2", "weber_rai_pct", 1.0, "Weber's RAI"),
@@ -1107,6 +1147,10 @@ def _claims(results):
         **{f"skew_{f}_{stem[:4]}": (lambda f=f, stem=stem: moving_skew(stem, f))
            for f in FORMULAS for stem in ("pluviation_formulas", "collapse_formulas")},
         "pluviation_peak": pluviation_peak,
+        "desaxce2_origin": desaxce2_origin,
+        "stiffness_scatter": stiffness_scatter,
+        "collapse_dome": collapse_dome,
+        "energy_total": energy_total,
     }
 
 def _value(results, stem, key, col, spec, cache):
@@ -1377,8 +1421,8 @@ def stage_figure(name, wanted, lo, hi, shape, png, vertical):
                       vmin=vmin, vmax=0)
         a.set_title(f"sigma_zz, t = {time_k:.2f} s", fontsize=8)
         mid = np.abs(snap.x[:, 1] - 0.5 * (lo[1] + hi[1])) < 0.006
-        b.scatter(1e3 * snap.x[mid, 0], 1e3 * snap.x[mid, 2], s=1.5,
-                  c=np.linalg.norm(snap.v[mid], axis=1), cmap="magma", vmin=0, vmax=1.0)
+        sc = b.scatter(1e3 * snap.x[mid, 0], 1e3 * snap.x[mid, 2], s=1.5,
+                       c=np.linalg.norm(snap.v[mid], axis=1), cmap="magma", vmin=0, vmax=1.0)
         b.set_xlim(extent[0], extent[1])
         b.set_ylim(extent[2], extent[3])
         b.set_title("particles (speed, 0-1 m/s)", fontsize=8)
@@ -1389,6 +1433,8 @@ def stage_figure(name, wanted, lo, hi, shape, png, vertical):
             a.set_yticks([])
         if not vertical or row == m - 1:
             a.set_xlabel("x (mm)", fontsize=8)
+    fig.colorbar(sc, ax=axes.ravel().tolist(), shrink=0.8, extend="max",
+                 label="particle speed (m/s), the particles within 6 mm of the mid-plane")
     fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, extend="min" if transient else "neither",
                  label=f"sigma_zz (Pa), {' x '.join(map(str, shape))} cells; the scale of the "
                        f"last stage")
