@@ -111,6 +111,9 @@ def bed(n, side, *, radius=0.0015, E=PAPER_E, dt=PAPER_DT, friction=0.5, wall_fr
 # lattice seeds (the first realisation is seed 7, the cases without a suffix)
 SEEDS = (11, 12, 13, 14)
 SEEDED2 = (68, 153, 600, 1176, 1536)
+# larger sizes with three realisations (seeds 7, 11, 12)
+FEW_SEEDS = (11, 12)
+FEW2 = (2400,)
 
 
 def table2_case(n, E=PAPER_E, dt=PAPER_DT, **kw):
@@ -127,6 +130,7 @@ def table2_case(n, E=PAPER_E, dt=PAPER_DT, **kw):
 # rest (docs/refdem.md); base side grows as sqrt(N) from 3 cm for 500
 TABLE3 = (70, 180, 480, 1070, 1904, 2975)
 SEEDED3 = (70, 180, 480, 1070)
+FEW3 = (1904, 2975)
 SOFT_DT = 1e-5                         # 0.19 of the smallest Rayleigh time at SOFT_E
 
 
@@ -157,6 +161,8 @@ def cases():
     # the other realisations (seeds) of the smaller sizes: table2-68-s11 ...
     out.update({f"table2-{n}-s{k}": table2_case(n, seed=k) for n in SEEDED2 for k in SEEDS})
     out.update({f"table3-{n}-s{k}": table3_case(n, seed=k) for n in SEEDED3 for k in SEEDS})
+    out.update({f"table2-{n}-s{k}": table2_case(n, seed=k) for n in FEW2 for k in FEW_SEEDS})
+    out.update({f"table3-{n}-s{k}": table3_case(n, seed=k) for n in FEW3 for k in FEW_SEEDS})
     # one ellipsoid bed at the paper's stiffness: the reduction does not change the conclusion
     out["table3-70-stiff"] = table3_case(70, E=PAPER_E, dt=2e-7, max_time=1.5)
     # Table 6 / Fig. 10 / Figs. 17-18: the paper's 7,200-sphere deposition with its 3 x 3 x 4
