@@ -1056,19 +1056,15 @@ def _claims(results):
         t = _csv(results, "seeds_summary")
         return t[t["family"] == fam]
 
-    def below(fam, col, limit, what):
+    def bound(fam, col, limit, what, upper):
+        """Whether every bed of ``fam`` has ``col`` below (``upper``) or above ``limit``."""
         t = real()
         t = t[t["family"] == fam]
-        worst = t[col].max()
-        return (f"{'holds' if worst < limit else 'does not hold'}: {what} is at most "
-                f"{worst:.2g} % over all {len(t)} beds (limit {limit:g} %)")
-
-    def above(fam, col, limit, what):
-        t = real()
-        t = t[t["family"] == fam]
-        least = t[col].min()
-        return (f"{'holds' if least > limit else 'does not hold'}: {what} is at least "
-                f"{least:.2g} % over all {len(t)} beds (limit {limit:g} %)")
+        edge = t[col].max() if upper else t[col].min()
+        ok = edge < limit if upper else edge > limit
+        return (f"{'holds' if ok else 'does not hold'}: {what} is at "
+                f"{'most' if upper else 'least'} {edge:.2g} % over all {len(t)} beds "
+                f"(limit {limit:g} %)")
 
     def dyn(stem):
         return _csv(results, stem)
@@ -1138,10 +1134,10 @@ def _claims(results):
                 f"against Bagi's {b.min():.2g} to {b.max():.2g} %")
 
     return {
-        "bagi2": lambda: below("table2", "bagi_rai_pct", 0.03, "Bagi's RAI"),
-        "weber2": lambda: above("table2", "weber_rai_pct", 1.0, "Weber's RAI"),
-        "bagi3": lambda: below("table3", "bagi_rai_pct", 0.3, "Bagi's RAI"),
-        "weber3": lambda: above("table3", "weber_rai_pct", 1.0, "Weber's RAI"),
+        "bagi2": lambda: bound("table2", "bagi_rai_pct", 0.03, "Bagi's RAI", True),
+        "weber2": lambda: bound("table2", "weber_rai_pct", 1.0, "Weber's RAI", False),
+        "bagi3": lambda: bound("table3", "bagi_rai_pct", 0.3, "Bagi's RAI", True),
+        "weber3": lambda: bound("table3", "weber_rai_pct", 1.0, "Weber's RAI", False),
         "trend_weber2": lambda: _trend(summary("table2"), "weber_rai_pct"),
         "trend_weber_skew2": lambda: _trend(summary("table2"), "weber_skew_pct"),
         "trend_weber3": lambda: _trend(summary("table3"), "weber_rai_pct"),

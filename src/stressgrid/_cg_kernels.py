@@ -570,14 +570,14 @@ def _scan_profile(out, ka, x, mass, vol, v, z, fab, pw, ci, cj, cp, cf, cw, wi, 
         usep = pb >= pa
         ck = cx if ka == 0 else (cy if ka == 1 else cz)
         lk = ex if ka == 0 else (ey if ka == 1 else ez)
-        if use1:
-            lo_ = min(ck + a1 * lk, ck + b1 * lk)
-            hi_ = max(ck + a1 * lk, ck + b1 * lk)
-        elif usep:
-            lo_ = hi_ = ck
-        else:
+        if not (use1 or usep):
             continue
-        i0, i1 = _bins(min(lo_, ck) - c, max(hi_, ck) + c, True, per, gk, hk, nbk, True)
+        # the points within reach of the contact point and of the clipped segment
+        lo_ = hi_ = ck
+        if use1:
+            lo_ = min(lo_, ck + a1 * lk, ck + b1 * lk)
+            hi_ = max(hi_, ck + a1 * lk, ck + b1 * lk)
+        i0, i1 = _bins(lo_ - c, hi_ + c, True, per, gk, hk, nbk, True)
         weight = ww[k]
         fx, fy, fz = wf[k, 0], wf[k, 1], wf[k, 2]
         for ii in range(i0, i1 + 1):

@@ -376,8 +376,8 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
             T[i, 0] += la1 * f2 - la2 * f1
             T[i, 1] += la2 * f0 - la0 * f2
             T[i, 2] += la0 * f1 - la1 * f0
-            wall_sum(sums, k, f0, f1, f2, m0, m1, m2, 2.0 * estar_w * math.sqrt(rad * d), mass[i],
-                     prm[P_XI], dt)
+            kn = 2.0 * estar_w * math.sqrt(rad * d)
+            wall_sum(sums, k, f0, f1, f2, m0, m1, m2, kn, mass[i], prm[P_XI], dt)
             if xir > 0.0:
                 eta = xir * 2.0 * math.sqrt(2.0 * prm[P_ESTAR_W] * math.sqrt(rad * d) * rad * rad *
                                             inertia[i])
@@ -387,7 +387,7 @@ def wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, pr
                 e_damp += eta * (w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2) * dt
             if rolls:
                 ed, ef, ee = wall_rolling(
-                    whist, T, i, k, -m0, -m1, -m2, w, 2.0 * estar_w * math.sqrt(rad * d), fn, rad,
+                    whist, T, i, k, -m0, -m1, -m2, w, kn, fn, rad,
                     inertia[i] + mass[i] * (la0 * la0 + la1 * la1 + la2 * la2), prm, record)
                 e_damp += ed
                 e_fric += ef
