@@ -313,6 +313,18 @@ class Domain:
         if self.size > 1:
             self.comm.Allreduce(_mpi().IN_PLACE, buf, op=_mpi().MAX)
 
+    def start_allreduce_max(self, buf):
+        """Begin an in-place max-reduction of ``buf`` (non-blocking); returns the request
+        :meth:`finish` waits for (None on one rank)."""
+        if self.size > 1:
+            return self.comm.Iallreduce(_mpi().IN_PLACE, buf, op=_mpi().MAX)
+        return None
+
+    @staticmethod
+    def finish(request):
+        if request is not None:
+            request.Wait()
+
     def allreduce_sum(self, buf):
         if self.size > 1:
             self.comm.Allreduce(_mpi().IN_PLACE, buf, op=_mpi().SUM)

@@ -36,10 +36,16 @@ class SphereModel:
         K.kick(st.v, st.w, st.F, st.T, st.mass, st.inertia, st.nown, h, sim.prm[K.P_LOCAL],
                sim.energy)
 
-    def kick_drift(self, sim, h, dt, half2):
-        st = sim.state
-        return K.kick_drift(st.x, st.v, st.w, st.F, st.T, st.mass, st.inertia, st.nown, h, dt,
-                            sim.pairs.x_ref, half2, sim.prm[K.P_LOCAL], sim.energy)
+    # the columns of a ghost's per-step row: x, v, w
+    ghost_width = 9
+
+    def open_step(self, sim, send):
+        """The first half of a step of a rank with neighbours (``KS.open_step``), the ghosts'
+        rows packed into ``send``; True when a rebuild is called for."""
+        st, wl, c = sim.state, sim.walls, sim.cell
+        return KS.open_step(st.x, st.v, st.w, st.F, st.T, st.mass, st.inertia, st.nown,
+                            sim.pairs.x_ref, sim.prm, sim.energy, wl.arrays, c.arrays, wl.moving,
+                            c.periodic, c.moving, sim.dom.send_idx, send)
 
     def advance_block(self, sim, left):
         st, pl, wl = sim.state, sim.pairs, sim.walls
@@ -51,8 +57,9 @@ class SphereModel:
             pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w, sim.counts, True, sim.step,
             wl.moving, c.arrays, c.periodic, c.moving, c.servo, d.image_src, st.code, st.shift)
 
-    def forward_orientations(self, sim, exchange, idx):
-        """Ghost orientations after a ghost update: spheres have none."""
+    def receive(self, st, rows):
+        """The ghosts' rows of this step, received from their owners."""
+        K.unpack_state(rows, st.x, st.v, st.w, st.nown)
 
     def image_orientations(self, st, src, first):
         """This rank's own images' orientations: spheres have none."""
@@ -86,11 +93,15 @@ class EllipsoidModel(SphereModel):
         KE.kick(st.v, st.L, st.w, st.F, st.T, st.mass, st.q, st.ib, st.semi, st.M, st.nown, h,
                 sim.prm[K.P_LOCAL], sim.energy)
 
-    def kick_drift(self, sim, h, dt, half2):
-        st = sim.state
-        return KE.kick_drift(st.x, st.v, st.L, st.w, st.F, st.T, st.mass, st.q, st.ib, st.semi,
-                             st.M, st.nown, h, dt, sim.pairs.x_ref, half2, sim.prm[K.P_LOCAL],
-                             sim.energy)
+    # x, v, w and the orientation q
+    ghost_width = 13
+
+    def open_step(self, sim, send):
+        st, wl, c = sim.state, sim.walls, sim.cell
+        return KS.open_step_ellipsoids(st.x, st.v, st.w, st.L, st.q, st.ib, st.M, st.semi, st.F,
+                                       st.T, st.mass, st.nown, sim.pairs.x_ref, sim.prm,
+                                       sim.energy, wl.arrays, c.arrays, wl.moving, c.periodic,
+                                       c.moving, sim.dom.send_idx, send)
 
     def advance_block(self, sim, left):
         st, pl, wl = sim.state, sim.pairs, sim.walls
@@ -102,13 +113,9 @@ class EllipsoidModel(SphereModel):
             sim.counts, sim.stats, True, sim.step, wl.moving, c.arrays, c.periodic, c.moving,
             c.servo, d.image_src, st.code, st.shift)
 
-    def forward_orientations(self, sim, exchange, idx):
-        """The ghosts' orientations from their owners, and their derived rotation columns."""
-        st = sim.state
-        n = st.nown
-        got = exchange(np.ascontiguousarray(st.q[idx]))
-        st.q[n:n + len(got)] = got
-        KE.derive(n, n + len(got), st.q, st.L, st.ib, st.semi, st.w, st.M, False)
+    def receive(self, st, rows):
+        """The ghosts' rows (with their orientations, from which their shape matrices)."""
+        KE.unpack_ghosts(rows, st.x, st.v, st.w, st.q, st.L, st.ib, st.semi, st.M, st.nown)
 
     def image_orientations(self, st, src, first):
         """This rank's own images' orientations and shape matrices, from their particles."""

@@ -13,10 +13,12 @@ A :class:`Simulation` holds its parts by name:
 One step (velocity Verlet; compiled as ``advance_block`` on one rank):
 
 1. half kick and drift of the owned particles (``kick_drift``), with a check of each particle's
-   displacement against half the skin since the last list build;
-2. several ranks: one reduction (a rebuild needed anywhere, the previous step's status);
+   displacement against half the skin since the last list build (several ranks: in one call
+   with the ghosts' rows packed, ``open_step``);
+2. several ranks: one reduction (a rebuild needed anywhere, the previous step's status), while
+   the ghosts' rows go to the ranks that hold them;
 3. a rebuild when needed (springs to slots, particles migrated, ghosts exchanged, a new list),
-   else the ghosts' new positions and velocities from their owners;
+   else the ghosts' new positions, velocities (and orientations) from the rows received;
 4. contact forces with history (Hertz–Mindlin, docs/refdem.md#the-contact-law), walls and gravity
 (``force_step``);
    the last step of ``advance(n)`` records every contact;
@@ -45,7 +47,6 @@ from . import writers
 from .errors import RunError, on_all_ranks
 from .kernels import cell as KC
 from .kernels import spheres as K
-from .kernels import stepping as KS
 from .materials import Material, pack_params, rayleigh_time
 from .neighbours import PairList, TooManyCells
 from .runner import Runner, RunResult
@@ -187,7 +188,7 @@ class Simulation:
         # seconds in the per-step path of several ranks: kernels, exchanges, rebuilds
         self.timing = {"compute": 0.0, "comm": 0.0, "rebuild": 0.0}
         self.pairs = PairList(self.halo, self.prm[K.P_SKIN])
-        self._send_buf = np.empty((0, 9))
+        self._send_buf = np.empty((0, self.model.ghost_width))
         self._rebuild(migrate=False)
         self.last_rows = None
         if state.get("F") is None:
@@ -252,6 +253,7 @@ class Simulation:
                         f"step {self.step}: the periodic cell has shrunk to {hi[a] - lo[a]:.4g} m "
                         f"along {'xyz'[a]}, two pair reaches ({2 * self.halo:.4g} m) or less"))
             idx = d.select_ghosts(st.x[:st.nown], lo, hi)
+            self._send_buf = np.empty((len(idx), self.model.ghost_width))
             code = d.send_code if cell.periodic else None
             ghosts = d.exchange(st.ghost_rows(idx, code))
             if cell.periodic:
@@ -274,17 +276,13 @@ class Simulation:
         are built; collective)."""
         self._rebuild()
 
-    def _forward(self):
-        """This step's positions and velocities of the ghosts, from their owners (and, in a
-        periodic run, of this rank's own images)."""
+    def _forward(self, rows):
+        """This step's ghosts from the ``rows`` their owners sent (positions, velocities and
+        orientations: ``open_step`` packed them), and, in a periodic run, this rank's own
+        images."""
         d, st, cell = self.dom, self.state, self.cell
-        if d.graph is not None:
-            idx = d.send_idx
-            if self._send_buf.shape[0] != len(idx):
-                self._send_buf = np.empty((len(idx), 9))
-            K.pack_state(idx, st.x, st.v, st.w, self._send_buf)
-            K.unpack_state(d.exchange(self._send_buf), st.x, st.v, st.w, st.nown)
-            self.model.forward_orientations(self, d.exchange, idx)
+        if rows is not None:
+            self.model.receive(st, rows)
         if cell.periodic and len(d.image_src):
             first = st.nown + int(d.recv_counts.sum())
             KC.local_images(d.image_src, st.x, st.v, st.w, first)
@@ -456,19 +454,19 @@ class Simulation:
             else:
                 t0 = time.perf_counter()
                 # the cell's and walls' steps as the one-rank loop takes them (the same on
-                # every rank), around the drift
-                st, cell, wa, skin = self.state, self.cell, self.walls.arrays, self.prm[K.P_SKIN]
-                h2 = KS.before_drift(cell.arrays, wa, dt, skin, cell.moving)
-                far = model.kick_drift(self, 0.5 * dt, dt, h2) or h2 < 0.0
-                if KS.after_drift(st.x, st.v, st.nown, wa, cell.arrays, dt, skin,
-                                  self.walls.moving, cell.periodic):
-                    far = True
+                # every rank), around the drift, and the ghosts' rows packed: one call
+                d = self.dom
+                far = model.open_step(self, self._send_buf)
                 self.step += 1
                 left -= 1
                 t1 = time.perf_counter()
-                # one reduction per step: the rebuild flag and the previous step's status
+                # one reduction per step, of the rebuild flag and the previous step's status;
+                # the ghosts' rows are sent while it completes (so the ranks wait once), and
+                # they are used unless the list is rebuilt
                 flag = np.array([1 if far else 0, pending[0]], np.int64)
-                self.dom.allreduce_max(flag)
+                request = d.start_allreduce_max(flag)
+                rows = d.exchange(self._send_buf) if d.graph is not None else None
+                d.finish(request)
                 if flag[1] != K.OK:
                     self.step -= 1
                     self._collective_status(*pending)
@@ -478,7 +476,7 @@ class Simulation:
                     t2 = time.perf_counter()
                     self.timing["rebuild"] += t2 - t1
                 else:
-                    self._forward()
+                    self._forward(rows)
                     t2 = time.perf_counter()
                     self.timing["comm"] += t2 - t1
                 model.force_step(self, left == 0 or self.cell.servo)

@@ -38,7 +38,7 @@ from .spheres import (C_CROSS, C_PAIRS, C_WALLS, E_DAMP, E_ELASTIC, E_FRIC, P_DT
                       P_ESTAR, P_ESTAR_W, P_ETAR, P_GSTAR, P_GSTAR_W, P_LIMIT, P_MU, P_MU_W,
                       P_MUR, P_RSTAR, P_RT, P_RT_W, P_XI, P_XIR, P_XIT, add_pair_force,
                       CYLINDER, check_finite, cylinder_plane, damped_pair,
-                      record_contact, wall_rolling, wall_sum, weights)
+                      record_contact, unpack_state, wall_rolling, wall_sum, weights)
 
 
 @njit
@@ -412,3 +412,23 @@ def force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row
     wall_forces(x, v, w, M, semi, mass, inertia, nown, near, whist, wa, F, T, prm, energy, record,
                 rec_w, counts)
     check_finite(F, T, nown, counts)
+
+
+@njit
+def pack_orientations(idx, q, out):
+    """The orientations of the particles ``idx`` into columns 9-12 of the per-step ghost rows
+    (after ``spheres.pack_state``'s x, v, w)."""
+    for r in range(idx.shape[0]):
+        for a in range(4):
+            out[r, 9 + a] = q[idx[r], a]
+
+
+@njit
+def unpack_ghosts(rows, x, v, w, q, L, ib, semi, M, first):
+    """Received ghost rows (x, v, w, q) from local index ``first`` on, and the ghosts' shape
+    matrices from their orientations."""
+    unpack_state(rows, x, v, w, first)
+    for r in range(rows.shape[0]):
+        for a in range(4):
+            q[first + r, a] = rows[r, 9 + a]
+    derive(first, first + rows.shape[0], q, L, ib, semi, w, M, False)

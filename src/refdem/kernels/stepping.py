@@ -121,3 +121,41 @@ def advance_block_ellipsoids(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, i
                       (step0 + s + 1) * dt, moving, cell_moving, servo)
         KE.kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, alpha, energy)
     return nsteps
+
+
+@njit
+def open_step(x, v, w, F, T, mass, inertia, nown, x_ref, prm, energy, wa, cell, moving, periodic,
+              cell_moving, send_idx, send):
+    """The first half of a sphere step of a rank with neighbours, in one call: the cell's step,
+    the half kick and drift, the walls' step and the wrap (as :func:`advance_block`), then the
+    rows its neighbours hold as ghosts packed into ``send``. Returns True when a rebuild is
+    called for."""
+    dt = prm[P_DT]
+    skin = prm[P_SKIN]
+    half2 = before_drift(cell, wa, dt, skin, cell_moving)
+    far = half2 < 0.0
+    if K.kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, prm[P_LOCAL],
+                    energy):
+        far = True
+    if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
+        far = True
+    K.pack_state(send_idx, x, v, w, send)
+    return far
+
+
+@njit
+def open_step_ellipsoids(x, v, w, L, q, ib, M, semi, F, T, mass, nown, x_ref, prm, energy, wa,
+                         cell, moving, periodic, cell_moving, send_idx, send):
+    """As :func:`open_step`, for ellipsoids: their orientations go in the same rows."""
+    dt = prm[P_DT]
+    skin = prm[P_SKIN]
+    half2 = before_drift(cell, wa, dt, skin, cell_moving)
+    far = half2 < 0.0
+    if KE.kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2,
+                     prm[P_LOCAL], energy):
+        far = True
+    if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
+        far = True
+    K.pack_state(send_idx, x, v, w, send)
+    KE.pack_orientations(send_idx, q, send)
+    return far
