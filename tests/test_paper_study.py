@@ -147,3 +147,34 @@ def test_a_capped_case_continues_when_its_cap_is_raised(study):
     b = sg.read(study.OUT / "straight-68" / "final.h5")
     assert study.info_of("resume-68")["steps"] == study.info_of("straight-68")["steps"]
     assert np.array_equal(a.x, b.x) and np.array_equal(a.v, b.v)
+
+
+def test_tables_6_and_7_on_a_small_mpi_run(study):
+    """Table 6's case made small (600 soft spheres, 0.5 s) on 2 MPI ranks: the 3 x 3 x 4 grid
+    refdem computed while running equals stressgrid's on the final state, every cell is symmetric
+    and compressed; Table 7's sweep adds up to the whole bed in every grid, and its one-cell grid
+    is the whole bed's stress."""
+    text = study.cases()[study.TABLE6_CASE]
+    for old, new in (("count = 7200", "count = 600"), ("youngs_modulus = 4.5e10",
+                                                       "youngs_modulus = 1e7"),
+                     ("dt = 5e-7", "dt = 1e-5"), ("max_time = 2.0 ", "max_time = 0.5 "),
+                     ("0.054, 0.054, 0.2", "0.027, 0.027, 0.06")):
+        assert old in text
+        text = text.replace(old, new)
+    study.MPI_RANKS["mini-7200"] = 2
+    study.run_case("mini-7200", text, quiet=True)
+    assert study.info_of("mini-7200")["ranks"] == "2"
+    rows = study.table6_rows("mini-7200")
+    assert len(rows) == 36 and sum(r["particles"] for r in rows) >= 600
+    assert {r["column"] for r in rows} == {"central", "edge", ""}
+    for r in rows:
+        assert r["post_diff"] < 1e-9
+        assert r["skew_pct"] < 1e-2                          # nearly at rest: symmetric
+        assert r["s_zz"] < 0.0 or r["particles"] == 0
+    t = study.table7_rows("mini-7200")
+    assert [r["shape"] for r in t] == ["x".join(map(str, s)) for s in
+                                       study.SWEEP_7K + study.SWEEP_FINE]
+    assert max(r["whole_region_check"] for r in t) < 1e-9
+    whole = sg.stress(sg.read(study.OUT / "mini-7200" / "final.h5"), "bagi")
+    assert t[0]["s_zz"] == pytest.approx(whole[2, 2], rel=1e-12)
+    assert t[0]["count"] >= 600

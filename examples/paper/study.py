@@ -486,6 +486,62 @@ def table7():
     return t
 
 
+# the paper's Table 6 (Pa): s_xx, s_yy, s_zz of the central and the edge column, top to bottom
+PAPER_TABLE6 = {"central": ((-41.7, -41.7, -55.2), (-399, -389, -474), (-631, -597, -1060),
+                            (-729, -719, -1380)),
+                "edge": ((-61.7, -65.0, -78.0), (-277, -327, -328), (-432, -409, -650),
+                         (-563, -567, -911))}
+# the paper's Table 7, its 7k bed's central grid (Pa): s_xx, s_yy, s_zz
+PAPER_TABLE7 = {"1x1x1": (-320, -318, -468), "3x3x3": (-509, -500, -801),
+                "5x5x5": (-525, -473, -1180)}
+TABLE6_CASE = "table6-7200"
+LEVELS = {3: "top", 2: "mid-top", 1: "mid-bottom", 0: "bottom"}
+
+
+def table6_rows(name=TABLE6_CASE):
+    """Every cell of the 3 x 3 x 4 grid the MPI run computed while running (its last rest
+    check), with RAI and the skew measure, beside the same grid computed afterwards by stressgrid
+    from the final state (the largest component difference, relative to the cell's largest)."""
+    import numpy as np
+    import pandas as pd
+
+    import stressgrid as sg
+
+    if not finished(name):
+        return []
+    g = pd.read_csv(OUT / name / "grid_stress.csv")
+    g = g[(g["step"] == g["step"].max()) & (g["formula"] == "bagi")]
+    snap = sg.read(OUT / name / "final.h5")
+    post = sg.grid_stress(snap, "bagi", (3, 3, 4))
+    columns = {(1, 1): "central", (0, 1): "edge"}
+    rows = []
+    for _, r in g.sort_values(["ix", "iy", "iz"]).iterrows():
+        ix, iy, iz = int(r["ix"]), int(r["iy"]), int(r["iz"])
+        s = np.array([[r[f"s_{a}{b}"] for b in "xyz"] for a in "xyz"])
+        gap, scale = np.abs(post.sigma[ix, iy, iz] - s).max(), np.abs(s).max()
+        diff = gap / scale if scale > 0 else gap
+        rows.append({"case": name, "ix": ix, "iy": iy, "iz": iz, "level": LEVELS[iz],
+                     "column": columns.get((ix, iy), ""), "particles": int(r["count"]),
+                     **{f"s_{a}{b}": s["xyz".index(a), "xyz".index(b)]
+                        for a in "xyz" for b in "xyz"},
+                     "rai_pct": 100 * r["rai"], "skew_pct": 100 * r["asymmetry"],
+                     "post_diff": diff, "step": int(r["step"])})
+    return rows
+
+
+def table7_rows(name=TABLE6_CASE):
+    """The central cell's stress for each grid shape (the paper's Table 7) on the 7,200 bed's
+    final state, with the whole-region check (the cells' volume mean against the whole bed)."""
+    import stressgrid as sg
+
+    if not finished(name):
+        return []
+    t = sg.sweep(sg.read(OUT / name / "final.h5"), "bagi", SWEEP_7K + SWEEP_FINE)
+    keep = ["shape", "cell_dx", "cell_dy", "cell_dz", "count"] + \
+        [f"s_{a}{b}" for a in "xyz" for b in "xyz"] + ["rai", "whole_region_check"]
+    return [{"case": name, **{k: r[k] for k in keep}} for _, r in t.iterrows()]
+
+
 PLUVIATION = "fig17-pluviation"
 PLUV_TOP = 0.15          # m: the grids of Figs. 17-18 span the box's footprint up to here
 
@@ -695,9 +751,14 @@ PANELS = {
 }
 
 
+# Fig. 16: the paper's three grids of its 50k bed, here on the 7,200 bed, one colour scale
+FIG16 = "fig16_szz_grids"
+
+
 def slice_rows(names, component, shape):
     """Bagi's ``component`` on the middle y-row of cells of a ``shape`` grid over each bed's
-    particles: one row per cell (case, ix, iz, cell centre x and z, value, particles)."""
+    particles: one row per cell (case, grid shape, ix, iz, cell centre x and z, value,
+    particles)."""
     import stressgrid as sg
 
     rows = []
@@ -712,7 +773,8 @@ def slice_rows(names, component, shape):
         for ix in range(shape[0]):
             for iz in range(shape[2]):
                 c = f.centers[ix, mid, iz]
-                rows.append({"case": name, "ix": ix, "iz": iz, "x": c[0], "y": c[1],
+                rows.append({"case": name, "shape": "x".join(map(str, shape)),
+                             "ix": ix, "iz": iz, "x": c[0], "y": c[1],
                              "z": c[2], "value": val[ix, mid, iz],
                              "particles": int(f.count[ix, mid, iz])})
     return rows
@@ -823,6 +885,11 @@ def write_results():
     save("fig8_deposition", deposition_rows(), key="-")
     for stem, (names, comp, shape) in PANELS.items():
         save(stem, slice_rows(names, comp, shape))
+    save(FIG16, [r for shape in SWEEP_FINE for r in slice_rows([TABLE6_CASE], "zz", shape)])
+    if finished(TABLE6_CASE):
+        save("table6_bed", [bed_measures(TABLE6_CASE)])
+    save("table6", table6_rows())
+    save("table7", table7_rows())
     groups = {"stiffness": ["table2-1536", "soft-1536"],
               "sec9_lift_friction": ["soft-1536", "sec9-lift", "sec9-no-wall-friction",
                                      "sec9-frictionless"],
@@ -998,6 +1065,37 @@ def _runs_table(results):
     return _md(["case", "particles", "state", "simulated", "run time", "case sha256"], rows)
 
 
+def _table6(results):
+    t = _csv(results, "table6")
+    rows = []
+    for col in ("central", "edge"):
+        c = t[t["column"] == col].sort_values("iz", ascending=False)
+        for (_, r), paper in zip(c.iterrows(), PAPER_TABLE6[col]):
+            rows.append([r["level"], col, f"{int(r['particles'])}"] +
+                        [f"{r[f's_{a}{a}']:.0f} ({p:.0f})" for a, p in zip("xyz", paper)] +
+                        [f"{r['s_xy']:.1f}", f"{r['s_xz']:.1f}", f"{r['s_yz']:.1f}",
+                         f"{r['rai_pct']:.1e}", f"{r['skew_pct']:.1e}", f"{r['post_diff']:.0e}"])
+    return _md(["grid", "column", "particles", "s_xx Pa (paper)", "s_yy Pa (paper)",
+                "s_zz Pa (paper)", "s_xy", "s_xz", "s_yz", "RAI %", "skew %",
+                "in-run vs afterwards"], rows)
+
+
+def _table7(results):
+    t = _csv(results, "table7")
+    rows = []
+    for _, r in t.iterrows():
+        paper = PAPER_TABLE7.get(r["shape"], (float("nan"),) * 3)
+        rows.append([r["shape"], f"{1e3 * r['cell_dx']:.1f} × {1e3 * r['cell_dy']:.1f} × "
+                     f"{1e3 * r['cell_dz']:.1f}", f"{int(r['count'])}"] +
+                    [f"{r[f's_{a}{a}']:.0f} ({_fmt(float(p), '.0f')})"
+                     for a, p in zip("xyz", paper)] +
+                    [f"{r['s_xz']:.1f}", f"{r['s_yz']:.1f}", f"{100 * r['rai']:.1e}",
+                     f"{r['whole_region_check']:.0e}"])
+    return _md(["grid", "cell mm", "particles in the cell", "s_xx Pa (paper)",
+                "s_yy Pa (paper)", "s_zz Pa (paper)", "s_xz", "s_yz", "RAI %",
+                "cells' mean vs whole bed"], rows)
+
+
 SHAPE_LABELS = {"sec9-shape-sphere": "sphere 1:1:1", "sec9-shape-e1": "ellipsoid-1 1:0.8:0.6",
                 "sec9-shape-e2": "ellipsoid-2 1:0.8:0.4", "sec9-shape-e3": "ellipsoid-3 1:0.6:0.4"}
 STIFF_LABELS = {"table2-1536": "E = 4.5e10", "soft-1536": "E = 1e7"}
@@ -1017,11 +1115,14 @@ def _tables(results):
         "sec9": lambda: _measures_table(results, "sec9_lift_friction", SEC9_LABELS),
         "shape": lambda: _measures_table(results, "sec9_shape", SHAPE_LABELS),
         "collapse": lambda: _measures_table(results, "sec8_collapse", {}),
+        "table6_bed": lambda: _measures_table(results, "table6_bed", {}),
         "pluviation": lambda: _pluviation_table(results),
         "pluviation_formulas": lambda: _dynamic_table(
             results, "pluviation_formulas", (0.1, 0.2, 0.3, 0.4, 0.6)),
         "collapse_formulas": lambda: _dynamic_table(
             results, "collapse_formulas", (0.04, 0.1, 0.2, 0.4, 0.8)),
+        "table6": lambda: _table6(results),
+        "table7": lambda: _table7(results),
         "runs": lambda: _runs_table(results),
         "stiff_estimates": lambda: _stiff_table(results),
     }
@@ -1127,6 +1228,41 @@ def _claims(results):
         return (f"the total varies by {100 * drift / released:.2g} % of the gravitational "
                 f"energy released ({released:.3g} J)")
 
+    def table6_depth():
+        t = _csv(results, "table6")
+        cols = [c.sort_values("iz")["s_zz"].to_numpy() for _, c in t.groupby(["ix", "iy"])]
+        grows = sum(bool(np.all(np.diff(c) < 0)) for c in cols)
+        word = "holds" if grows == len(cols) else "does not hold"
+        return (f"{word}: s_zz is more compressive at each level down in {grows} of the "
+                f"{len(cols)} columns")
+
+    def table6_symmetric():
+        t = _csv(results, "table6")
+        worst = t["rai_pct"].max()
+        word = "holds" if worst < 1e-2 else "does not hold"
+        return (f"{word}: the largest RAI of the {len(t)} cells is {worst:.1e} % (skew "
+                f"{t['skew_pct'].max():.1e} %; the paper's largest in Table 6 is 2.7e-02 %)")
+
+    def table6_inrun():
+        t = _csv(results, "table6")
+        worst = t["post_diff"].max()
+        word = "holds" if worst < 1e-9 else "does not hold"
+        return (f"{word}: the largest difference of a component, relative to its cell's "
+                f"largest, is {worst:.0e}")
+
+    def table7_denser():
+        t = _csv(results, "table7").set_index("shape")
+        seq = [t.loc["x".join(map(str, s))] for s in SWEEP_7K]
+        out = []
+        for a in "xyz":
+            m = [-r[f"s_{a}{a}"] for r in seq]
+            up = bool(np.all(np.diff(m) > 0))
+            out.append(f"s_{a}{a} {'grows' if up else 'does not grow'} "
+                       f"({', '.join(f'{-v:.0f}' for v in m)} Pa)")
+        ok = all("does not" not in o for o in out)
+        return (f"{'holds' if ok else 'does not hold'} on our bed: from 1x1x1 to 3x3x3 to "
+                f"5x5x5 " + "; ".join(out))
+
     def desaxce2_origin():
         t = _csv(results, "origin")
         d, b = t["desaxce2_rai_pct"], t["bagi_rai_pct"]
@@ -1153,6 +1289,10 @@ def _claims(results):
         "stiffness_scatter": stiffness_scatter,
         "collapse_dome": collapse_dome,
         "energy_total": energy_total,
+        "table6_depth": table6_depth,
+        "table6_symmetric": table6_symmetric,
+        "table6_inrun": table6_inrun,
+        "table7_denser": table7_denser,
     }
 
 def _value(results, stem, key, col, spec, cache):
@@ -1224,8 +1364,6 @@ def figures():
             ("table6-7200", "fig14_szz_9x9x12_z.png", ["--shape", "9x9x12", "--slice", "z"]),
             ("table6-7200", "fig15_szz_9x9x12_isosurface.png",
              ["--shape", "9x9x12", "--isosurface", "-600"])]
-    jobs += [("table6-7200", f"fig16_szz_{'x'.join(map(str, s))}_y.png",
-              ["--shape", "x".join(map(str, s)), "--slice", "y"]) for s in SWEEP_7K[1:]]
     jobs += [("sec8-collapse", "fig22_collapse_szz_y_zebra.png",
               ["--shape", "20x1x8", "--slice", "y", "--style", "zebra"])]
     for name, png, args in jobs:
@@ -1245,6 +1383,14 @@ PANEL_LABELS = {"soft-1536": "1,536 spheres, E = 1e7", "sec9-lift": "lifted 5 cm
 def panel_figure(t, names, component, shape, stem):
     """Bagi's component on the mid-plane of each case, side by side, one colour scale for all
     panels (the panels are meant to be compared), one colour bar."""
+    grid = " x ".join(map(str, shape))
+    panels = [(PANEL_LABELS.get(name, name), t[t["case"] == name], shape) for name in names]
+    draw_panels(t, panels, f"Bagi s_{component} (Pa); {grid} cells, the middle row in y", stem)
+
+
+def draw_panels(t, panels, label, stem):
+    """Panels (title, rows of ``slice_rows``, grid shape) side by side, one colour scale (of all
+    of ``t``) and one colour bar."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -1252,10 +1398,9 @@ def panel_figure(t, names, component, shape, stem):
     import numpy as np
 
     vmin, vmax = float(t["value"].min()), float(max(t["value"].max(), 0.0))
-    fig, axes = plt.subplots(1, len(names), figsize=(2.6 * len(names) + 1.0, 4.2), dpi=100,
+    fig, axes = plt.subplots(1, len(panels), figsize=(2.6 * len(panels) + 1.0, 4.2), dpi=100,
                              layout="constrained", squeeze=False)
-    for ax, name in zip(axes[0], names):
-        g = t[t["case"] == name]
+    for ax, (title, g, shape) in zip(axes[0], panels):
         img = np.full((shape[0], shape[2]), np.nan)
         img[g["ix"].to_numpy(), g["iz"].to_numpy()] = g["value"].to_numpy()
         dx = np.diff(np.sort(g["x"].unique()))[0]
@@ -1264,12 +1409,10 @@ def panel_figure(t, names, component, shape, stem):
                1e3 * (g["z"].min() - dz / 2), 1e3 * (g["z"].max() + dz / 2))
         im = ax.imshow(img.T, origin="lower", extent=ext, cmap="viridis_r", vmin=vmin,
                        vmax=vmax, aspect="equal")
-        ax.set_title(PANEL_LABELS.get(name, name), fontsize=9)
+        ax.set_title(title, fontsize=9)
         ax.set_xlabel("x (mm)")
         ax.set_ylabel("z (mm)")
-    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85,
-                 label=f"Bagi s_{component} (Pa); {' x '.join(map(str, shape))} cells, the middle "
-                       f"row in y")
+    fig.colorbar(im, ax=axes[0].tolist(), shrink=0.85, label=label)
     fig.savefig(FIGURES / f"{stem}.png")
     plt.close(fig)
     print(f"wrote docs/figures/{stem}.png")
@@ -1333,6 +1476,13 @@ def results_figures(results=RESULTS):
     for stem, (names, comp, shape) in PANELS.items():
         if (results / f"{stem}.csv").exists():
             panel_figure(pd.read_csv(results / f"{stem}.csv"), names, comp, shape, stem)
+    if (results / f"{FIG16}.csv").exists():
+        t = pd.read_csv(results / f"{FIG16}.csv")
+        panels = [(f"{grid} cells ({int(g['particles'].mean())} spheres a cell)", g,
+                   tuple(int(n) for n in grid.split("x")))
+                  for grid, g in t.groupby("shape", sort=False)]
+        draw_panels(t, panels, "Bagi s_zz (Pa) of the 7,200 bed, the middle row of cells in y",
+                    FIG16)
     if (results / "origin_scan.csv").exists():
         t = pd.read_csv(results / "origin_scan.csv")
         fig, ax = plt.subplots(figsize=(6.5, 4), dpi=100, layout="constrained")

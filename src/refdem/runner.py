@@ -76,6 +76,7 @@ class Runner:
                 if case.output.every > 0 and case.output.frames:
                     writer = sg.FrameWriter(out / "frames.h5", overwrite=sim.overwrite)
         log = {"energy": [], "grid": [], "walls": [], "cell": [], "cg": []}
+        self._grid_step = None          # the step of the last grid rows logged
         t0 = time.perf_counter()
         self._t0, self._step0 = t0, sim.step
         last_log = t0
@@ -160,6 +161,7 @@ class Runner:
         grid_log.append(observe.grid_rows(sim))
         if sim.case.grid.kernel is not None:
             cg_log.append(observe.cg_rows(sim))
+        self._grid_step = sim.step
         if sim.case.output.blocks:
             sim.write_blocks(sim.out_dir / "blocks" / f"blocks_{sim.step:09d}.vtu")
 
@@ -188,12 +190,14 @@ class Runner:
             if root:
                 sg.write(out / "final.h5", final, overwrite=sim.overwrite)
         sim.save_checkpoint(out / "checkpoint.h5", overwrite=True)
-        if not log["grid"]:
+        # the final state's rows too, unless its step has them already (every rank alike)
+        last = self._grid_step != sim.step
+        if last:
             log["grid"].append(observe.grid_rows(sim))
         cg = None
         if sim.case.grid.kernel is not None:
             cg = observe.cg_field(sim)
-            if not log["cg"]:
+            if last:
                 log["cg"].append(observe.cg_rows(sim, cg))
         field = sim.stress_field()
         migrated = int(sim.sum_over_ranks([sim.migrated])[0])
