@@ -143,6 +143,8 @@ def table3_case(n, E=SOFT_E, dt=SOFT_DT, max_time=3.0, seed=7):
 # Section 9's shapes: sphere (1:1:1), ellipsoid-1 (1:0.8:0.6), -2 (1:0.8:0.4), -3 (1:0.6:0.4),
 # largest semi-axis 2 mm, in a 2.4 x 2.4 cm box (six long axes), at the reduced stiffness. The
 # counts give every bed the same solid volume as 400 spheres (so beds about 4 cm deep)
+# a frame every 0.02 s in the Section 9.1-9.2 cases (Fig. 26's displacements)
+SEC9_EVERY = 2000
 SHAPES = {"sphere": None, "e1": (0.8, 0.6), "e2": (0.8, 0.4), "e3": (0.6, 0.4)}
 DOME_GRID = (3, 3, 6)
 
@@ -172,7 +174,7 @@ def cases():
         "max_time = 1.0 ", "max_time = 2.0 ")
     # Section 9, at the reduced stiffness; soft-1536 is Table 2's 1,536 bed at SOFT_E and the
     # base the lift and friction cases are set beside
-    soft = dict(E=SOFT_E, dt=SOFT_DT, grid=DOME_GRID)
+    soft = dict(E=SOFT_E, dt=SOFT_DT, grid=DOME_GRID, every=SEC9_EVERY)
     out["soft-1536"] = table2_case(1536, **soft)
     out["sec9-lift"] = table2_case(1536, lift=0.05, **soft)
     out["sec9-no-wall-friction"] = table2_case(1536, wall_friction=0.0, **soft)
@@ -780,6 +782,39 @@ def slice_rows(names, component, shape):
     return rows
 
 
+# Fig. 26: the particles' displacement between two frames late in the deposition
+FIG26 = ("soft-1536", "sec9-no-wall-friction", "sec9-frictionless")
+FIG26_TIMES = (0.2, 0.3)
+
+
+def displacement_rows(names=FIG26, times=FIG26_TIMES):
+    """Each particle's displacement between the frames nearest ``times`` (s), for those whose
+    centre lies within a diameter of the bed's mid-plane in y: case, id, x, z and the
+    displacement (m)."""
+    import numpy as np
+
+    import stressgrid as sg
+
+    rows = []
+    for name in names:
+        if not (finished(name) and (OUT / name / "frames.h5").exists()):
+            return []
+        with sg.open(OUT / name / "frames.h5") as frames:
+            ts = np.array([float(f.meta["time"]) for f in frames])
+            a, b = (frames[int(np.argmin(np.abs(ts - t)))] for t in times)
+        ia, ib = np.argsort(a.ids), np.argsort(b.ids)
+        if not np.array_equal(a.ids[ia], b.ids[ib]):
+            raise RuntimeError(f"{name}: the frames at {times} s hold different particles")
+        d = b.x[ib] - a.x[ia]
+        lo, hi = b.extent()
+        slab = np.abs(b.x[ib, 1] - 0.5 * (lo[1] + hi[1])) < 2.0 * b.semi.max()
+        for k in np.flatnonzero(slab):
+            rows.append({"case": name, "id": int(b.ids[ib[k]]), "t0": float(a.meta["time"]),
+                         "t1": float(b.meta["time"]), "x": b.x[ib[k], 0], "z": b.x[ib[k], 2],
+                         "dx": d[k, 0], "dy": d[k, 1], "dz": d[k, 2]})
+    return rows
+
+
 def deposition_rows(name="table2-1536"):
     """Fig. 8's data: the bed's energies and the walls' forces through its deposition."""
     import pandas as pd
@@ -888,6 +923,7 @@ def write_results():
     save(FIG16, [r for shape in SWEEP_FINE for r in slice_rows([TABLE6_CASE], "zz", shape)])
     if finished(TABLE6_CASE):
         save("table6_bed", [bed_measures(TABLE6_CASE)])
+    save("fig26_displacement", displacement_rows())
     save("table6", table6_rows())
     save("table7", table7_rows())
     groups = {"stiffness": ["table2-1536", "soft-1536"],
@@ -1228,6 +1264,16 @@ def _claims(results):
         return (f"the total varies by {100 * drift / released:.2g} % of the gravitational "
                 f"energy released ({released:.3g} J)")
 
+    def fig26_motion():
+        t = _csv(results, "fig26_displacement")
+        t["d"] = 1e3 * np.sqrt(t["dx"] ** 2 + t["dy"] ** 2 + t["dz"] ** 2)
+        mean = t.groupby("case")["d"].mean()
+        base, nwf, nf = (mean[c] for c in FIG26)
+        word = "holds" if nwf > base else "does not hold"
+        return (f"{word} here: the mean displacement over the interval is {base:.3f} mm with "
+                f"friction, {nwf:.3f} mm without wall friction and {nf:.3f} mm without any "
+                f"friction")
+
     def table6_depth():
         t = _csv(results, "table6")
         cols = [c.sort_values("iz")["s_zz"].to_numpy() for _, c in t.groupby(["ix", "iy"])]
@@ -1289,6 +1335,7 @@ def _claims(results):
         "stiffness_scatter": stiffness_scatter,
         "collapse_dome": collapse_dome,
         "energy_total": energy_total,
+        "fig26_motion": fig26_motion,
         "table6_depth": table6_depth,
         "table6_symmetric": table6_symmetric,
         "table6_inrun": table6_inrun,
@@ -1373,6 +1420,7 @@ def figures():
         pluviation_figures(t)
     collapse_figure()
     results_figures()
+    assembly_figures()
 
 
 PANEL_LABELS = {"soft-1536": "1,536 spheres, E = 1e7", "sec9-lift": "lifted 5 cm",
@@ -1483,6 +1531,8 @@ def results_figures(results=RESULTS):
                   for grid, g in t.groupby("shape", sort=False)]
         draw_panels(t, panels, "Bagi s_zz (Pa) of the 7,200 bed, the middle row of cells in y",
                     FIG16)
+    if (results / "fig26_displacement.csv").exists():
+        displacement_figure(pd.read_csv(results / "fig26_displacement.csv"))
     if (results / "origin_scan.csv").exists():
         t = pd.read_csv(results / "origin_scan.csv")
         fig, ax = plt.subplots(figsize=(6.5, 4), dpi=100, layout="constrained")
@@ -1532,6 +1582,108 @@ def pluviation_figures(t):
     picks = [int(np.argmax(t["top_packed"].to_numpy() >= q * final)) for q in (0.25, 0.5, 0.75)]
     wanted = sorted({int(t["frame"].iloc[k]) for k in picks + [n - 1]})
     stage_figure(name, wanted, lo, hi, (6, 1, 30), "fig17_pluviation_stages.png", vertical=False)
+
+
+def displacement_figure(t):
+    """Fig. 26: the displacement vectors (x, z) of the mid-plane particles of each case, one
+    arrow scale and one colour scale (the displacement's length) for all panels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    names = list(dict.fromkeys(t["case"]))
+    mag = 1e3 * np.sqrt(t["dx"] ** 2 + t["dy"] ** 2 + t["dz"] ** 2)
+    top = float(np.percentile(mag, 99))
+    fig, axes = plt.subplots(1, len(names), figsize=(3.3 * len(names) + 1.0, 4.6), dpi=100,
+                             layout="constrained", squeeze=False)
+    for ax, name in zip(axes[0], names):
+        g = t[t["case"] == name]
+        m = mag[g.index]
+        q = ax.quiver(1e3 * g["x"], 1e3 * g["z"], 1e3 * g["dx"], 1e3 * g["dz"], m,
+                      cmap="plasma", clim=(0.0, top), angles="xy", scale_units="xy",
+                      scale=top / 3.0, width=0.006)
+        ax.set_aspect("equal")
+        ax.set_title(f"{SEC9_LABELS.get(name, name)}", fontsize=9)
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("z (mm)")
+    t0, t1 = float(t["t0"].iloc[0]), float(t["t1"].iloc[0])
+    fig.suptitle(f"Displacement of the particles within a diameter of the mid-plane, from "
+                 f"t = {t0:.2f} to {t1:.2f} s (an arrow of 3 mm is {top:.2g} mm)", fontsize=9)
+    fig.colorbar(q, ax=axes[0].tolist(), shrink=0.85, extend="max",
+                 label="displacement (mm)")
+    fig.savefig(FIGURES / "fig26_displacement.png")
+    plt.close(fig)
+    print("wrote docs/figures/fig26_displacement.png")
+
+
+def particle_mesh(snap, keep=None, resolution=10):
+    """The particles as one surface: a unit sphere scaled by each particle's semi-axes and turned
+    by its rotation (spheres: equal axes), then moved to its centre; ``keep`` selects some."""
+    import numpy as np
+    import pyvista as pv
+
+    unit = pv.Sphere(radius=1.0, theta_resolution=resolution, phi_resolution=resolution)
+    idx = np.arange(snap.n_particles) if keep is None else np.flatnonzero(keep)
+    body = unit.points[None, :, :] * snap.semi[idx][:, None, :]
+    if snap.rot is not None:
+        body = np.einsum("nij,npj->npi", snap.rot[idx], body)
+    pts = (body + snap.x[idx][:, None, :]).reshape(-1, 3)
+    faces = unit.faces.reshape(-1, 4)
+    m = unit.n_points
+    shifted = np.concatenate([faces[:, :1].repeat(len(idx), 0).reshape(len(idx), -1, 1),
+                              faces[None, :, 1:] + m * np.arange(len(idx))[:, None, None]],
+                             axis=2)
+    return pv.PolyData(pts, shifted.reshape(-1))
+
+
+# Figs. 7, 9, 11, 20 and 31: the assemblies at rest (the paper's pictures of its beds)
+ASSEMBLIES = {
+    "fig07_sphere_beds": [f"table2-{n}" for n in TABLE2],
+    "fig09_ellipsoid_beds": [f"table3-{n}" for n in TABLE3],
+    "fig11_bed_7200": [TABLE6_CASE],
+    "fig20_cross_section": ["sec9-shape-sphere", "sec9-shape-e1"],
+    "fig31_shape_beds": [f"sec9-shape-{k}" for k in SHAPES],
+}
+
+
+def assembly_figures():
+    """Renders of the beds at rest, one panel each (each at its own scale: the label gives the
+    bed's size), in one colour (no colour to read); Fig. 20 is the slab of particles whose centres lie within a largest radius of the
+    mid-plane in y, seen face on."""
+    import os
+
+    import numpy as np
+
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista as pv
+
+    import stressgrid as sg
+
+    for png, names in ASSEMBLIES.items():
+        names = [n for n in names if finished(n)]
+        if not names:
+            continue
+        side = 420 if len(names) < 3 else 300
+        plotter = pv.Plotter(off_screen=True, shape=(1, len(names)),
+                             window_size=(side * len(names), 520), border=False)
+        for k, name in enumerate(names):
+            snap = sg.read(OUT / name / "final.h5")
+            keep = None
+            if png == "fig20_cross_section":
+                lo, hi = snap.extent()
+                keep = np.abs(snap.x[:, 1] - 0.5 * (lo[1] + hi[1])) < snap.semi.max()
+            plotter.subplot(0, k)
+            plotter.add_mesh(particle_mesh(snap, keep), color="tan", smooth_shading=True)
+            lo, hi = snap.extent()
+            size = " x ".join(f"{1e3 * d:.0f}" for d in hi - lo)
+            label = SHAPE_LABELS.get(name, f"{snap.n_particles:,} particles")
+            plotter.add_text(f"{label}\n{size} mm", font_size=9)
+            plotter.view_xz() if png == "fig20_cross_section" else plotter.view_isometric()
+        plotter.screenshot(str(FIGURES / f"{png}.png"))
+        plotter.close()
+        print(f"wrote docs/figures/{png}.png")
 
 
 def stage_figure(name, wanted, lo, hi, shape, png, vertical):
