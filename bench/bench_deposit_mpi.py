@@ -6,7 +6,8 @@ The case is bench/deposit_20k.toml: 20,000 spheres of 1.5 mm dropped from a latt
 paper's material, 40,000 steps. refdem runs it on 1 and 2 ranks (the venv's mpiexec), with the
 default [parallel] (or ``--blocks``); LIGGGHTS 3.8 (Debian's ``liggghts``, under Debian's
 ``mpirun``) runs the same initial state (refdem's data file) with the same contact law, walls,
-time step and steps, on 1 and 2 processes, with its default decomposition. Each engine's
+time step and steps, on 1 and 2 processes, with its default decomposition (or
+``--liggghts-processors 2,1,1``, the layout refdem chooses). Each engine's
 speed-up is its own 1-process time over its 2-process time (LIGGGHTS: its "Loop time"; refdem:
 the wall time of the run's steps, from run.txt). Prints one line per run and the speed-ups;
 paste them into docs/results/bench_deposit_mpi.txt.
@@ -45,8 +46,9 @@ def refdem_time(ranks, steps, blocks, work):
     return float(info["wall_seconds"]), info.get("blocks", "")
 
 
-def liggghts_time(ranks, steps, work):
-    """LIGGGHTS on the same initial state (refdem's data file of the case)."""
+def liggghts_time(ranks, steps, work, processors=""):
+    """LIGGGHTS on the same initial state (refdem's data file of the case); ``processors``
+    ("2,1,1") sets its decomposition (its ``processors`` command), else its default."""
     import bench_refdem as B
 
     import refdem
@@ -63,7 +65,10 @@ def liggghts_time(ranks, steps, work):
     e = math.exp(-math.pi * b / math.sqrt(1 - b * b))
     lo, hi = case["container"]["lo"], case["container"]["hi"]
     deck = work / "in.deposit"
-    deck.write_text(B.DECK.format(data=data, skin=0.2 * case["particles"]["radius"],
+    text = B.DECK
+    if processors:
+        text = text.replace("read_data", f"processors {processors.replace(',', ' ')}\nread_data")
+    deck.write_text(text.format(data=data, skin=0.2 * case["particles"]["radius"],
                                   E=m["youngs_modulus"], nu=m["poisson_ratio"], e=e,
                                   mu=m["friction"], dt=case["run"]["dt"], xlo=lo[0], ylo=lo[1],
                                   zlo=lo[2], xhi=hi[0], yhi=hi[1], steps=steps))
@@ -85,21 +90,27 @@ def main():
     ap.add_argument("--steps", type=int, default=40000)
     ap.add_argument("--blocks", default="", help="refdem's [parallel] blocks, e.g. 2,1,1")
     ap.add_argument("--no-liggghts", action="store_true")
+    ap.add_argument("--liggghts-processors", default="",
+                    help="LIGGGHTS's decomposition on 2 processes, e.g. 2,1,1 (default: its own)")
+    ap.add_argument("--no-refdem", action="store_true")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         times = {}
-        for ranks in (1, 2):
+        for ranks in (() if args.no_refdem else (1, 2)):
             t, blocks = refdem_time(ranks, args.steps, args.blocks, work)
             times[("refdem", ranks)] = t
             print(f"refdem   {ranks} rank(s), blocks {blocks}: {args.steps} steps in {t:.1f} s",
                   flush=True)
         if not args.no_liggghts:
             for ranks in (1, 2):
-                t = liggghts_time(ranks, args.steps, work)
+                t = liggghts_time(ranks, args.steps, work,
+                                  args.liggghts_processors if ranks > 1 else "")
                 if t is not None:
                     times[("liggghts", ranks)] = t
-                    print(f"LIGGGHTS {ranks} process(es): {args.steps} steps in {t:.1f} s "
+                    how = f", processors {args.liggghts_processors}" if \
+                        args.liggghts_processors and ranks > 1 else ""
+                    print(f"LIGGGHTS {ranks} process(es){how}: {args.steps} steps in {t:.1f} s "
                           f"(loop time)", flush=True)
         for engine in ("refdem", "liggghts"):
             if (engine, 1) in times and (engine, 2) in times:

@@ -61,6 +61,16 @@ class SphereModel:
         """The ghosts' rows of this step, received from their owners."""
         K.unpack_state(rows, st.x, st.v, st.w, st.nown)
 
+    def close_open_step(self, sim, rows, send):
+        """The rest of this step and the first half of the next, in one call
+        (``KS.close_open_step``: walls and cell standing still); the next step's rebuild flag."""
+        st, pl, wl = sim.state, sim.pairs, sim.walls
+        return KS.close_open_step(
+            rows, st.x, st.v, st.w, st.radius, st.mass, st.inertia, sim.gravity, st.nown,
+            pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.nb_r, pl.near, st.whist, wl.arrays,
+            st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec, pl.rec_w, sim.counts, st.shift,
+            sim.cell.arrays, sim.dom.send_idx, send)
+
     def image_orientations(self, st, src, first):
         """This rank's own images' orientations: spheres have none."""
 
@@ -116,6 +126,14 @@ class EllipsoidModel(SphereModel):
     def receive(self, st, rows):
         """The ghosts' rows (with their orientations, from which their shape matrices)."""
         KE.unpack_ghosts(rows, st.x, st.v, st.w, st.q, st.L, st.ib, st.semi, st.M, st.nown)
+
+    def close_open_step(self, sim, rows, send):
+        st, pl, wl = sim.state, sim.pairs, sim.walls
+        return KS.close_open_step_ellipsoids(
+            rows, st.x, st.v, st.w, st.L, st.q, st.ib, st.M, st.semi, st.radius, st.mass,
+            st.inertia, sim.gravity, st.nown, pl.proc, pl.row_start, pl.nb_j, pl.nb_s, pl.nb_r,
+            pl.near, st.whist, wl.arrays, st.F, st.T, pl.x_ref, sim.prm, sim.energy, pl.rec,
+            pl.rec_w, sim.counts, sim.stats, st.shift, sim.cell.arrays, sim.dom.send_idx, send)
 
     def image_orientations(self, st, src, first):
         """This rank's own images' orientations and shape matrices, from their particles."""

@@ -22,7 +22,8 @@ One step (velocity Verlet; compiled as ``advance_block`` on one rank):
 4. contact forces with history (Hertz–Mindlin, docs/refdem.md#the-contact-law), walls and gravity
 (``force_step``);
    the last step of ``advance(n)`` records every contact;
-5. half kick.
+5. half kick (several ranks, when walls and cell stand still: 4, 5 and the next step's 1 are one
+   call, ``close_open_step``).
 
 Between compiled chunks, :meth:`Simulation.run` checks rest, logs energy and progress, and writes
 frames, grid stress and checkpoints (:mod:`refdem.observe`, :mod:`refdem.writers`).
@@ -189,6 +190,7 @@ class Simulation:
         self.timing = {"compute": 0.0, "comm": 0.0, "rebuild": 0.0}
         self.pairs = PairList(self.halo, self.prm[K.P_SKIN])
         self._send_buf = np.empty((0, self.model.ghost_width))
+        self._no_rows = np.empty((0, self.model.ghost_width))
         self._rebuild(migrate=False)
         self.last_rows = None
         if state.get("F") is None:
@@ -434,6 +436,9 @@ class Simulation:
         dt = self.prm[K.P_DT]
         rb = self.dom.rebalance_every if self.dom.adaptive else 0
         pending = (K.OK, -1)
+        # several ranks: the next step's rebuild flag when the last call began that step
+        far = None
+        still = not (self.walls.moving or self.cell.moving or self.cell.periodic)
         while left > 0:
             if self.size == 1:
                 done = model.advance_block(self, left)
@@ -451,12 +456,15 @@ class Simulation:
                 else:
                     self._collective_status(int(self.counts[K.C_STATUS]),
                                             int(self.counts[K.C_PARTICLE]))
+                model.kick(self, 0.5 * dt)
             else:
                 t0 = time.perf_counter()
                 # the cell's and walls' steps as the one-rank loop takes them (the same on
-                # every rank), around the drift, and the ghosts' rows packed: one call
+                # every rank), around the drift, and the ghosts' rows packed: one call (or the
+                # end of the previous one, below)
                 d = self.dom
-                far = model.open_step(self, self._send_buf)
+                if far is None:
+                    far = model.open_step(self, self._send_buf)
                 self.step += 1
                 left -= 1
                 t1 = time.perf_counter()
@@ -471,22 +479,32 @@ class Simulation:
                     self.step -= 1
                     self._collective_status(*pending)
                 balance = rb > 0 and self.step % rb == 0
-                if flag[0] or balance:
+                rebuilt = bool(flag[0] or balance)
+                if rebuilt:
                     self._rebuild(rebalance=balance)
                     t2 = time.perf_counter()
                     self.timing["rebuild"] += t2 - t1
                 else:
-                    self._forward(rows)
                     t2 = time.perf_counter()
                     self.timing["comm"] += t2 - t1
-                model.force_step(self, left == 0 or self.cell.servo)
-                self._move_walls_next()
+                if left > 0 and still:
+                    # this step's forces and half kick and the next step's first half, in one
+                    # call (walls and cell stand still: nothing to reduce between them)
+                    if rebuilt or rows is None:
+                        rows = self._no_rows
+                    far = model.close_open_step(self, rows, self._send_buf)
+                else:
+                    if not rebuilt:
+                        self._forward(rows)
+                    model.force_step(self, left == 0 or self.cell.servo)
+                    self._move_walls_next()
+                    model.kick(self, 0.5 * dt)
+                    far = None
                 self.cross_pair_steps += int(self.counts[K.C_CROSS])
                 pending = (int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
                 self.timing["compute"] += (t1 - t0) + (time.perf_counter() - t2)
                 if left == 0:
                     self._collective_status(*pending)
-            model.kick(self, 0.5 * dt)
         self.time = self.step * dt
 
     # ------------------------------------------------------------------ measures

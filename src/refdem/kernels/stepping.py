@@ -159,3 +159,34 @@ def open_step_ellipsoids(x, v, w, L, q, ib, M, semi, F, T, mass, nown, x_ref, pr
     K.pack_state(send_idx, x, v, w, send)
     KE.pack_orientations(send_idx, q, send)
     return far
+
+
+@njit
+def close_open_step(rows, x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
+                    nb_s, nb_r, near, whist, wa, F, T, x_ref, prm, energy, rec, rec_w, counts,
+                    shift, cell, send_idx, send):
+    """The rest of a sphere step of a rank with neighbours, when its walls and cell stand still
+    (the ghosts' rows received, ``rows``: none after a rebuild; the forces; the half kick) and
+    the first half of the next step (:func:`open_step`), in one call. Returns the next step's
+    rebuild flag; the forces' status is in ``counts``."""
+    K.unpack_state(rows, x, v, w, nown)
+    K.force_step(x, v, w, radius, mass, inertia, gravity, nown, proc, row_start, nb_j, nb_s,
+                 nb_r, near, whist, wa, F, T, prm, energy, False, rec, rec_w, counts, shift)
+    K.kick(v, w, F, T, mass, inertia, nown, 0.5 * prm[P_DT], prm[P_LOCAL], energy)
+    return open_step(x, v, w, F, T, mass, inertia, nown, x_ref, prm, energy, wa, cell, False,
+                     False, False, send_idx, send)
+
+
+@njit
+def close_open_step_ellipsoids(rows, x, v, w, L, q, ib, M, semi, radius, mass, inertia, gravity,
+                               nown, proc, row_start, nb_j, nb_s, nb_r, near, whist, wa, F, T,
+                               x_ref, prm, energy, rec, rec_w, counts, stats, shift, cell,
+                               send_idx, send):
+    """As :func:`close_open_step`, for ellipsoids."""
+    KE.unpack_ghosts(rows, x, v, w, q, L, ib, semi, M, nown)
+    KE.force_step(x, v, w, M, semi, radius, mass, inertia, gravity, nown, proc, row_start, nb_j,
+                  nb_s, nb_r, near, whist, wa, F, T, prm, energy, False, rec, rec_w, counts,
+                  stats, shift)
+    KE.kick(v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * prm[P_DT], prm[P_LOCAL], energy)
+    return open_step_ellipsoids(x, v, w, L, q, ib, M, semi, F, T, mass, nown, x_ref, prm, energy,
+                                wa, cell, False, False, False, send_idx, send)
