@@ -512,8 +512,13 @@ def table6_rows(name=TABLE6_CASE):
     if not finished(name):
         return []
     g = pd.read_csv(OUT / name / "grid_stress.csv")
-    g = g[(g["step"] == g["step"].max()) & (g["formula"] == "bagi")]
+    last = int(g["step"].max())
+    g = g[(g["step"] == last) & (g["formula"] == "bagi")]
+    # the state of that step: the final one, or the frame written with those rows
     snap = sg.read(OUT / name / "final.h5")
+    if int(snap.meta["step"]) != last:
+        with sg.open(OUT / name / "frames.h5") as frames:
+            snap = next(f for f in frames if int(f.meta["step"]) == last)
     post = sg.grid_stress(snap, "bagi", (3, 3, 4))
     columns = {(1, 1): "central", (0, 1): "edge"}
     rows = []
@@ -1276,11 +1281,28 @@ def _claims(results):
 
     def table6_depth():
         t = _csv(results, "table6")
+        # bottom (iz = 0) to top: less compressive at each level up
         cols = [c.sort_values("iz")["s_zz"].to_numpy() for _, c in t.groupby(["ix", "iy"])]
-        grows = sum(bool(np.all(np.diff(c) < 0)) for c in cols)
+        grows = sum(bool(np.all(np.diff(c) > 0)) for c in cols)
         word = "holds" if grows == len(cols) else "does not hold"
         return (f"{word}: s_zz is more compressive at each level down in {grows} of the "
                 f"{len(cols)} columns")
+
+    def dome_7200():
+        d = float(_csv(results, "table6_bed")["dome"].iloc[0])
+        return (f"{'holds' if d > 1.0 else 'does not hold'} on our bed: its dome ratio (as in "
+                f"Table 2, on a 3 x 3 x 6 grid) is {d:.2f}")
+
+    def table6_step():
+        import json
+
+        step = int(_csv(results, "table6")["step"].max())
+        case = json.loads((results / "provenance.json").read_text())["cases"][TABLE6_CASE]
+        last = int(case["steps"])
+        if step == last:
+            return f"step {step:,}, the final state"
+        return (f"step {step:,}, the run's last frame (its rest check came {last - step:,} steps "
+                f"later, at step {last:,})")
 
     def table6_symmetric():
         t = _csv(results, "table6")
@@ -1338,6 +1360,8 @@ def _claims(results):
         "fig26_motion": fig26_motion,
         "table6_depth": table6_depth,
         "table6_symmetric": table6_symmetric,
+        "table6_step": table6_step,
+        "dome_7200": dome_7200,
         "table6_inrun": table6_inrun,
         "table7_denser": table7_denser,
     }
