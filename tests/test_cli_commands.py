@@ -81,6 +81,15 @@ def test_plot_zebra_horizontal_and_isosurface(tmp_path):
     iso = tmp_path / "iso.png"
     run("plot", *TABLES, "--shape", "6x6x8", "--isosurface", "-150", "-o", iso)
     assert png_size(iso) == (900, 750)
+    nested = tmp_path / "nested.png"
+    run("plot", *TABLES, "--shape", "6x6x8", "--isosurface=-100,-150,-200", "-o", nested)
+    assert png_size(nested) == (900, 750) and nested.read_bytes() != iso.read_bytes()
+    r = run("plot", *TABLES, "--shape", "6x6x8", "--isosurface=-150,5", "-o",
+            tmp_path / "z.png", ok=False)
+    assert r.returncode == 2 and "5 Pa is outside the field's range" in r.stderr
+    r = run("plot", *TABLES, "--shape", "6x6x8", "--isosurface=-150,x", "-o",
+            tmp_path / "z.png", ok=False)
+    assert r.returncode == 2 and "--isosurface" in r.stderr
     r = run("plot", *TABLES, "--shape", "6x6x8", "--isosurface", "5", "-o", tmp_path / "x.png",
             ok=False)
     assert r.returncode == 2 and "outside the field's range" in r.stderr

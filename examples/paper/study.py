@@ -113,7 +113,7 @@ SEEDS = (11, 12, 13, 14)
 SEEDED2 = (68, 153, 600, 1176, 1536)
 # larger sizes with three realisations (seeds 7, 11, 12)
 FEW_SEEDS = (11, 12)
-FEW2 = (2400,)
+FEW2 = (2400, 3456)
 
 
 def table2_case(n, E=PAPER_E, dt=PAPER_DT, **kw):
@@ -1434,7 +1434,9 @@ def figures():
              ["--shape", "9x9x12", "--slice", "y", "--style", "zebra"]),
             ("table6-7200", "fig14_szz_9x9x12_z.png", ["--shape", "9x9x12", "--slice", "z"]),
             ("table6-7200", "fig15_szz_9x9x12_isosurface.png",
-             ["--shape", "9x9x12", "--isosurface", "-600"])]
+             ["--shape", "9x9x12", "--isosurface", "-600"]),
+            ("table6-7200", "fig15b_szz_9x9x12_isosurfaces.png",
+             ["--shape", "9x9x12", "--isosurface=-300,-600,-900"])]
     jobs += [("sec8-collapse", "fig22_collapse_szz_y_zebra.png",
               ["--shape", "20x1x8", "--slice", "y", "--style", "zebra"])]
     for name, png, args in jobs:

@@ -115,6 +115,11 @@ def _finite_float(text):
     return _number(text, float, np.isfinite, "a finite number")
 
 
+def _finite_floats(text):
+    """One finite number or several, comma-separated."""
+    return [_finite_float(v) for v in text.split(",")]
+
+
 def _slice(text):
     axis, eq, value = text.partition("=")
     if axis.strip().lower() not in ("x", "y", "z") or (eq and not value.strip()):
@@ -477,11 +482,12 @@ def cmd_plot(args):
         from stressgrid.output.plots import isosurface_range, plot_isosurface
 
         lo, hi = isosurface_range(field, args.component)
-        if not lo <= args.isosurface <= hi:
-            raise UsageError(f"--isosurface: {args.isosurface:g} Pa is outside the field's "
-                             f"range of sigma_{args.component} ({lo:.4g} .. {hi:.4g} Pa)")
-        plot_isosurface(field, out, args.isosurface, component=args.component,
-                        overwrite=args.force)
+        for value in args.isosurface:
+            if not lo <= value <= hi:
+                raise UsageError(f"--isosurface: {value:g} Pa is outside the field's range of "
+                                 f"sigma_{args.component} ({lo:.4g} .. {hi:.4g} Pa)")
+        values = args.isosurface[0] if len(args.isosurface) == 1 else args.isosurface
+        plot_isosurface(field, out, values, component=args.component, overwrite=args.force)
     else:
         try:
             parse_slice(args.slice, field.grid)
@@ -959,8 +965,10 @@ def build_parser():
                    help="AXIS=VALUE, or AXIS for the middle")
     p.add_argument("--style", default="contour", choices=("contour", "zebra"),
                    help="colour map with contour lines, or grey bands")
-    p.add_argument("--isosurface", type=_finite_float, metavar="VALUE",
-                   help="a 3-D view of the surface sigma_COMPONENT = VALUE (Pa) instead of a slice")
+    p.add_argument("--isosurface", type=_finite_floats, metavar="VALUE[,VALUE...]",
+                   help="a 3-D view of the surface sigma_COMPONENT = VALUE (Pa) instead of a "
+                        "slice, coloured by height; several values: nested surfaces, each "
+                        "coloured by its stress")
     p.add_argument("-o", "--output", required=True, help="the figure (.png)")
     p.set_defaults(func=cmd_plot)
 

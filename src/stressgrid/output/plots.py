@@ -150,7 +150,9 @@ def isosurface_range(field, component="zz"):
 
 def plot_isosurface(field, path, value, component="zz", overwrite=False):
     """A 3-D view (pyvista, off-screen) of the surface where ``sigma_<component>`` equals
-    ``value`` (Pa), over the grid's outline, coloured by depth."""
+    ``value`` (Pa), over the grid's outline, coloured by height (its shape, e.g. a dome, reads
+    from the colours). With several values (a sequence), the nested surfaces, each translucent
+    and coloured by its stress, with one stress colour bar."""
     import os
 
     os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
@@ -164,18 +166,31 @@ def plot_isosurface(field, path, value, component="zz", overwrite=False):
     img = field_to_image(field).cell_data_to_point_data()
     name = f"s_{component}"
     values = img.point_data[name]
-    if not np.isfinite(value) or not values.min() <= value <= values.max():
-        raise InputError(f"--isosurface: {value:g} Pa is outside the field's range of σ_{component} "
-                         f"({values.min():.4g} .. {values.max():.4g} Pa)")
-    surface = img.contour([value], scalars=name)
+    several = np.ndim(value) > 0
+    levels = [float(v) for v in np.atleast_1d(value)]
+    for v in levels:
+        if not np.isfinite(v) or not values.min() <= v <= values.max():
+            raise InputError(f"--isosurface: {v:g} Pa is outside the field's range of "
+                             f"σ_{component} ({values.min():.4g} .. {values.max():.4g} Pa)")
     plotter = pv.Plotter(off_screen=True, window_size=(900, 750))
     plotter.add_mesh(img.outline(), color="black")
-    if surface.n_points:
-        surface["z [m]"] = surface.points[:, 2]
-        plotter.add_mesh(surface, scalars="z [m]", cmap="viridis", smooth_shading=True,
-                         scalar_bar_args={"vertical": True, "fmt": "%.4f",
-                                          "position_x": 0.86, "position_y": 0.2})
-    plotter.add_text(f"{field.formula}: sigma_{component} = {value:g} Pa (isosurface)",
+    bar = {"vertical": True, "position_x": 0.86, "position_y": 0.2}
+    for v in levels:
+        surface = img.contour([v], scalars=name)
+        if not surface.n_points:
+            continue
+        if several:
+            surface[f"sigma_{component} [Pa]"] = np.full(surface.n_points, v)
+            plotter.add_mesh(surface, scalars=f"sigma_{component} [Pa]", cmap="viridis",
+                             clim=(min(levels), max(levels)), opacity=0.45,
+                             smooth_shading=True, scalar_bar_args={**bar, "fmt": "%.4g"})
+        else:
+            surface["z [m]"] = surface.points[:, 2]
+            plotter.add_mesh(surface, scalars="z [m]", cmap="viridis", smooth_shading=True,
+                             scalar_bar_args={**bar, "fmt": "%.4f"})
+    shown = ", ".join(f"{v:g}" for v in levels)
+    plotter.add_text(f"{field.formula}: sigma_{component} = {shown} Pa (isosurface"
+                     f"{'s, coloured by stress' if several else ', coloured by height'})",
                      font_size=11)
     plotter.show_bounds(xtitle="x [m]", ytitle="y [m]", ztitle="z [m]", font_size=9,
                         fmt="%.3f")
