@@ -543,10 +543,17 @@ def table7_rows(name=TABLE6_CASE):
 
     if not finished(name):
         return []
+    import numpy as np
+
     t = sg.sweep(sg.read(OUT / name / "final.h5"), "bagi", SWEEP_7K + SWEEP_FINE)
     keep = ["shape", "cell_dx", "cell_dy", "cell_dz", "count"] + \
         [f"s_{a}{b}" for a in "xyz" for b in "xyz"] + ["rai", "whole_region_check"]
-    return [{"case": name, **{k: r[k] for k in keep}} for _, r in t.iterrows()]
+    rows = []
+    for _, r in t.iterrows():
+        s = np.array([[r[f"s_{a}{b}"] for b in "xyz"] for a in "xyz"])
+        rows.append({"case": name, **{k: r[k] for k in keep},
+                     "skew_pct": 100 * float(sg.asymmetry(s))})
+    return rows
 
 
 PLUVIATION = "fig17-pluviation"
@@ -1131,9 +1138,9 @@ def _table7(results):
                     [f"{r[f's_{a}{a}']:.0f} ({_fmt(float(p), '.0f')})"
                      for a, p in zip("xyz", paper)] +
                     [f"{r['s_xz']:.1f}", f"{r['s_yz']:.1f}", f"{100 * r['rai']:.1e}",
-                     f"{r['whole_region_check']:.0e}"])
+                     f"{r['skew_pct']:.1e}", f"{r['whole_region_check']:.0e}"])
     return _md(["grid", "cell mm", "particles in the cell", "s_xx Pa (paper)",
-                "s_yy Pa (paper)", "s_zz Pa (paper)", "s_xz", "s_yz", "RAI %",
+                "s_yy Pa (paper)", "s_zz Pa (paper)", "s_xz", "s_yz", "RAI %", "skew %",
                 "cells' mean vs whole bed"], rows)
 
 
@@ -1304,17 +1311,19 @@ def _claims(results):
         return (f"step {step:,}, the run's last frame (its rest check came {last - step:,} steps "
                 f"later, at step {last:,})")
 
+    def below(stem, col, limit):
+        """The largest ``col`` of a results file, and whether it is below ``limit``."""
+        worst = float(_csv(results, stem)[col].max())
+        return worst, "holds" if worst < limit else "does not hold"
+
     def table6_symmetric():
-        t = _csv(results, "table6")
-        worst = t["rai_pct"].max()
-        word = "holds" if worst < 1e-2 else "does not hold"
-        return (f"{word}: the largest RAI of the {len(t)} cells is {worst:.1e} % (skew "
-                f"{t['skew_pct'].max():.1e} %; the paper's largest in Table 6 is 2.7e-02 %)")
+        worst, word = below("table6", "rai_pct", 1e-2)
+        return (f"{word}: the largest RAI of the 36 cells is {worst:.1e} % (skew "
+                f"{below('table6', 'skew_pct', 1e-2)[0]:.1e} %; the paper's largest in Table 6 "
+                f"is 2.7e-02 %)")
 
     def table6_inrun():
-        t = _csv(results, "table6")
-        worst = t["post_diff"].max()
-        word = "holds" if worst < 1e-9 else "does not hold"
+        worst, word = below("table6", "post_diff", 1e-9)
         return (f"{word}: the largest difference of a component, relative to its cell's "
                 f"largest, is {worst:.0e}")
 
