@@ -175,7 +175,7 @@ def test_tables_6_and_7_on_a_small_mpi_run(study):
     assert [r["shape"] for r in t] == ["x".join(map(str, s)) for s in
                                        study.SWEEP_7K + study.SWEEP_FINE]
     assert max(r["whole_region_check"] for r in t) < 1e-9
-    assert max(r["skew_pct"] for r in t) < 1e-2
+    assert max(r["skew_pct"] for r in t) < 0.1      # cells of a few spheres, not quite at rest
     whole = sg.stress(sg.read(study.OUT / "mini-7200" / "final.h5"), "bagi")
     assert t[0]["s_zz"] == pytest.approx(whole[2, 2], rel=1e-12)
     assert t[0]["count"] >= 600

@@ -98,13 +98,17 @@ def test_settled_bed_statics(bed):
     t = sg.compare(snap)
     assert t.loc["bagi", "rai"] < 1e-3
     assert t.loc["weber", "rai"] >= 10 * t.loc["bagi", "rai"]
-    # stressgrid's grid on the refdem frame agrees with the in-run grid_stress.csv
+    # stressgrid's grid on the final state and on the last frame agrees with the in-run
+    # grid_stress.csv of the same steps (its last rows are the final state's)
     grid = pd.read_csv(out / "grid_stress.csv")
-    last = grid[grid["step"] == grid["step"].max()]
+    assert grid["step"].max() == snap.meta["step"]
     frames = sg.open(out / "frames.h5")
-    f = sg.grid_stress(frames[-1], "bagi", (2, 2, 3))
     assert snap.n_particles == 1000
-    np.testing.assert_allclose(last["s_zz"].to_numpy(), f.sigma[..., 2, 2].ravel(), rtol=1e-9)
+    for state in (snap, frames[-1]):
+        rows = grid[grid["step"] == state.meta["step"]]
+        f = sg.grid_stress(state, "bagi", (2, 2, 3))
+        np.testing.assert_allclose(rows["s_zz"].to_numpy(), f.sigma[..., 2, 2].ravel(),
+                                   rtol=1e-9)
 
 
 def test_existing_outputs_are_kept(bed, tmp_path):
