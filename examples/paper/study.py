@@ -794,15 +794,17 @@ def slice_rows(names, component, shape):
     return rows
 
 
-# Fig. 26: the particles' displacement between two frames late in the deposition
+# Fig. 26: the particles' displacement between two frames after the landing: the 0.1 s from
+# when the base bed's rms speed first falls below 0.05 m/s after its peak (0.10 s: the
+# repacking), and the 0.1 s after that; the figure draws the first
 FIG26 = ("soft-1536", "sec9-no-wall-friction", "sec9-frictionless")
-FIG26_TIMES = (0.2, 0.3)
+FIG26_TIMES = ((0.1, 0.2), (0.2, 0.3))
 
 
-def displacement_rows(names=FIG26, times=FIG26_TIMES):
-    """Each particle's displacement between the frames nearest ``times`` (s), for those whose
-    centre lies within a diameter of the bed's mid-plane in y: case, id, x, z and the
-    displacement (m)."""
+def displacement_rows(names=FIG26, intervals=FIG26_TIMES):
+    """Each particle's displacement between the frames nearest each interval's ends (s), for
+    those whose centre lies within a diameter of the bed's mid-plane in y: case, interval, id,
+    x, z and the displacement (m)."""
     import numpy as np
 
     import stressgrid as sg
@@ -813,18 +815,26 @@ def displacement_rows(names=FIG26, times=FIG26_TIMES):
             return []
         with sg.open(OUT / name / "frames.h5") as frames:
             ts = np.array([float(f.meta["time"]) for f in frames])
-            a, b = (frames[int(np.argmin(np.abs(ts - t)))] for t in times)
-        ia, ib = np.argsort(a.ids), np.argsort(b.ids)
-        if not np.array_equal(a.ids[ia], b.ids[ib]):
-            raise RuntimeError(f"{name}: the frames at {times} s hold different particles")
-        d = b.x[ib] - a.x[ia]
-        lo, hi = b.extent()
-        slab = np.abs(b.x[ib, 1] - 0.5 * (lo[1] + hi[1])) < 2.0 * b.semi.max()
-        for k in np.flatnonzero(slab):
-            rows.append({"case": name, "id": int(b.ids[ib[k]]), "t0": float(a.meta["time"]),
-                         "t1": float(b.meta["time"]), "x": b.x[ib[k], 0], "z": b.x[ib[k], 2],
-                         "dx": d[k, 0], "dy": d[k, 1], "dz": d[k, 2]})
+            for k, times in enumerate(intervals):
+                a, b = (frames[int(np.argmin(np.abs(ts - t)))] for t in times)
+                rows += _displacements(name, k, a, b)
     return rows
+
+
+def _displacements(name, interval, a, b):
+    import numpy as np
+
+    ia, ib = np.argsort(a.ids), np.argsort(b.ids)
+    if not np.array_equal(a.ids[ia], b.ids[ib]):
+        raise RuntimeError(f"{name}: the frames at {a.meta['time']} and {b.meta['time']} s hold "
+                           f"different particles")
+    d = b.x[ib] - a.x[ia]
+    lo, hi = b.extent()
+    slab = np.abs(b.x[ib, 1] - 0.5 * (lo[1] + hi[1])) < 2.0 * b.semi.max()
+    return [{"case": name, "interval": interval, "id": int(b.ids[ib[k]]),
+             "t0": float(a.meta["time"]), "t1": float(b.meta["time"]), "x": b.x[ib[k], 0],
+             "z": b.x[ib[k], 2], "dx": d[k, 0], "dy": d[k, 1], "dz": d[k, 2]}
+            for k in np.flatnonzero(slab)]
 
 
 def deposition_rows(name="table2-1536"):
@@ -1279,12 +1289,17 @@ def _claims(results):
     def fig26_motion():
         t = _csv(results, "fig26_displacement")
         t["d"] = 1e3 * np.sqrt(t["dx"] ** 2 + t["dy"] ** 2 + t["dz"] ** 2)
-        mean = t.groupby("case")["d"].mean()
-        base, nwf, nf = (mean[c] for c in FIG26)
-        word = "holds" if nwf > base else "does not hold"
-        return (f"{word} here: the mean displacement over the interval is {base:.3f} mm with "
-                f"friction, {nwf:.3f} mm without wall friction and {nf:.3f} mm without any "
-                f"friction")
+        out, ok = [], []
+        for _, g in t.groupby("interval"):
+            mean = g.groupby("case")["d"].mean()
+            base, nwf, nf = (mean[c] for c in FIG26)
+            ok.append(nwf > base)
+            out.append(f"from {g['t0'].iloc[0]:.2f} to {g['t1'].iloc[0]:.2f} s the mean "
+                       f"displacement is {base:.3f} mm with friction, {nwf:.3f} mm without wall "
+                       f"friction and {nf:.3f} mm without any")
+        word = "holds" if all(ok) else "does not hold" if not any(ok) else \
+            "holds in one interval of two"
+        return f"{word} here: " + "; ".join(out)
 
     def table6_depth():
         t = _csv(results, "table6")
@@ -1628,6 +1643,7 @@ def displacement_figure(t):
     import matplotlib.pyplot as plt
     import numpy as np
 
+    t = t[t["interval"] == 0]
     names = list(dict.fromkeys(t["case"]))
     mag = 1e3 * np.sqrt(t["dx"] ** 2 + t["dy"] ** 2 + t["dz"] ** 2)
     top = float(np.percentile(mag, 99))
