@@ -184,6 +184,26 @@ def test_trim_removes_the_top_and_settles(tmp_path):
     assert sg.self_checks(snap)["at_rest"]
 
 
+def test_trim_without_settling_logs_the_trimmed_grid(tmp_path):
+    """A frame at the rest step, then the trim at that same step and no settling: the frame's
+    rows and then the trimmed bed's (equal to stressgrid's grid on final.h5), both at that
+    step."""
+    text = CASE.format(out=tmp_path / "t").replace("every = 10000", "every = 500") + \
+        "\n[trim]\nheight = 0.006\nsettle = false\n"
+    case = tmp_path / "case.toml"
+    case.write_text(text)
+    refdem.Simulation.from_config(case, progress=False).run()
+    snap = sg.read(tmp_path / "t" / "final.h5")
+    assert snap.n_particles < 160
+    grid = pd.read_csv(tmp_path / "t" / "grid_stress.csv")
+    at = grid[grid["step"] == snap.meta["step"]]
+    assert len(at) == 24 and grid["step"].max() == snap.meta["step"]
+    before, last = at.iloc[:12], at.iloc[12:]
+    assert before["count"].sum() > last["count"].sum()
+    f = sg.grid_stress(snap, "bagi", (2, 2, 3))
+    np.testing.assert_allclose(last["s_zz"].to_numpy(), f.sigma[..., 2, 2].ravel(), rtol=1e-9)
+
+
 def test_cli_restart_continues_the_run(tmp_path):
     exe = Path(sys.executable).with_name("refdem")
     case = tmp_path / "case.toml"

@@ -501,9 +501,11 @@ LEVELS = {3: "top", 2: "mid-top", 1: "mid-bottom", 0: "bottom"}
 
 
 def table6_rows(name=TABLE6_CASE):
-    """Every cell of the 3 x 3 x 4 grid the MPI run computed while running (its last rest
-    check), with RAI and the skew measure, beside the same grid computed afterwards by stressgrid
-    from the final state (the largest component difference, relative to the cell's largest)."""
+    """Every cell of the 3 x 3 x 4 grid the MPI run computed while running (the last rows of its
+    grid_stress.csv: the final state's, or the last frame's for a run older than the final rows),
+    with RAI and the skew measure, beside the same grid computed afterwards by stressgrid from
+    the state of the same step (the largest component difference, relative to the cell's
+    largest)."""
     import numpy as np
     import pandas as pd
 
@@ -794,9 +796,9 @@ def slice_rows(names, component, shape):
     return rows
 
 
-# Fig. 26: the particles' displacement between two frames after the landing: the 0.1 s from
-# when the base bed's rms speed first falls below 0.05 m/s after its peak (0.10 s: the
-# repacking), and the 0.1 s after that; the figure draws the first
+# Fig. 26: the particles' displacement between two frames after the landing (which ends at
+# about 0.1 s in these beds' energy logs): 0.1-0.2 s, the repacking, and the 0.1 s after it;
+# the figure draws the first
 FIG26 = ("soft-1536", "sec9-no-wall-friction", "sec9-frictionless")
 FIG26_TIMES = ((0.1, 0.2), (0.2, 0.3))
 
@@ -1289,17 +1291,22 @@ def _claims(results):
     def fig26_motion():
         t = _csv(results, "fig26_displacement")
         t["d"] = 1e3 * np.sqrt(t["dx"] ** 2 + t["dy"] ** 2 + t["dz"] ** 2)
-        out, ok = [], []
+        out, walls, none = [], [], []
         for _, g in t.groupby("interval"):
             mean = g.groupby("case")["d"].mean()
             base, nwf, nf = (mean[c] for c in FIG26)
-            ok.append(nwf > base)
+            walls.append(nwf > base)
+            none.append(nf > base)
             out.append(f"from {g['t0'].iloc[0]:.2f} to {g['t1'].iloc[0]:.2f} s the mean "
                        f"displacement is {base:.3f} mm with friction, {nwf:.3f} mm without wall "
                        f"friction and {nf:.3f} mm without any")
-        word = "holds" if all(ok) else "does not hold" if not any(ok) else \
-            "holds in one interval of two"
-        return f"{word} here: " + "; ".join(out)
+
+        def verdict(ok):
+            return "holds" if all(ok) else "does not hold" if not any(ok) else \
+                "holds in one interval of two"
+        return (f"for the bed without wall friction it {verdict(walls)}, for the bed without "
+                f"any friction (no boundary friction either) it {verdict(none)}: "
+                + "; ".join(out))
 
     def table6_depth():
         t = _csv(results, "table6")

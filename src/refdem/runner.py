@@ -118,6 +118,7 @@ class Runner:
                     if phase == "deposit" and case.trim is not None and \
                             (at_rest or not r.until_rest):
                         removed = sim.trim(case.trim.height)
+                        self._grid_step = None       # a new state at the same step
                         if sim.progress:
                             print(f"refdem: trimmed {removed} particles above z = "
                                   f"{case.trim.height:g} m", file=sys.stderr)

@@ -22,8 +22,8 @@ One step (velocity Verlet; compiled as ``advance_block`` on one rank):
 4. contact forces with history (Hertz–Mindlin, docs/refdem.md#the-contact-law), walls and gravity
 (``force_step``);
    the last step of ``advance(n)`` records every contact;
-5. half kick (several ranks, when walls and cell stand still: 4, 5 and the next step's 1 are one
-   call, ``close_open_step``).
+5. half kick (several ranks, when walls and cell stand still and the cell is not periodic: 4, 5
+   and the next step's 1 are one call, ``close_open_step``).
 
 Between compiled chunks, :meth:`Simulation.run` checks rest, logs energy and progress, and writes
 frames, grid stress and checkpoints (:mod:`refdem.observe`, :mod:`refdem.writers`).
@@ -489,7 +489,8 @@ class Simulation:
                     self.timing["comm"] += t2 - t1
                 if left > 0 and still:
                     # this step's forces and half kick and the next step's first half, in one
-                    # call (walls and cell stand still: nothing to reduce between them)
+                    # call (walls and cell stand still: nothing to reduce between them; no
+                    # periodic images to refresh)
                     if rebuilt or rows is None:
                         rows = self._no_rows
                     far = model.close_open_step(self, rows, self._send_buf)
@@ -498,13 +499,15 @@ class Simulation:
                         self._forward(rows)
                     model.force_step(self, left == 0 or self.cell.servo)
                     self._move_walls_next()
-                    model.kick(self, 0.5 * dt)
                     far = None
                 self.cross_pair_steps += int(self.counts[K.C_CROSS])
                 pending = (int(self.counts[K.C_STATUS]), int(self.counts[K.C_PARTICLE]))
                 self.timing["compute"] += (t1 - t0) + (time.perf_counter() - t2)
                 if left == 0:
+                    # a failure of the last step is raised before its kick, as on one rank
                     self._collective_status(*pending)
+                if far is None:
+                    model.kick(self, 0.5 * dt)
         self.time = self.step * dt
 
     # ------------------------------------------------------------------ measures
