@@ -439,6 +439,8 @@ class Simulation:
         # several ranks: the next step's rebuild flag when the last call began that step
         far = None
         still = not (self.walls.moving or self.cell.moving or self.cell.periodic)
+        d = self.dom
+        flag = np.zeros(2, np.int64)        # the per-step reduction's buffer
         while left > 0:
             if self.size == 1:
                 done = model.advance_block(self, left)
@@ -462,7 +464,6 @@ class Simulation:
                 # the cell's and walls' steps as the one-rank loop takes them (the same on
                 # every rank), around the drift, and the ghosts' rows packed: one call (or the
                 # end of the previous one, below)
-                d = self.dom
                 if far is None:
                     far = model.open_step(self, self._send_buf)
                 self.step += 1
@@ -471,7 +472,7 @@ class Simulation:
                 # one reduction per step, of the rebuild flag and the previous step's status;
                 # the ghosts' rows are sent while it completes (so the ranks wait once), and
                 # they are used unless the list is rebuilt
-                flag = np.array([1 if far else 0, pending[0]], np.int64)
+                flag[0], flag[1] = (1 if far else 0), pending[0]
                 request = d.start_allreduce_max(flag)
                 rows = d.exchange(self._send_buf) if d.graph is not None else None
                 d.finish(request)

@@ -1,8 +1,9 @@
 """The compiled step loops of a rank without neighbours (one rank), for spheres and ellipsoids:
 velocity-Verlet steps between list rebuilds, with the moving walls and, in a periodic run, the
 cell (its deformation, the particles wrapped into it, its images, its servo) in the order the
-several-rank path of ``refdem.simulation`` runs them step by step (it calls
-:func:`before_drift` and :func:`after_drift` itself, so both paths compute them alike)."""
+several-rank path of ``refdem.simulation`` runs them step by step; and that path's compiled
+calls (:func:`open_step`, :func:`close_open_step`). Both paths begin a step with
+:func:`first_half`, so they compute it alike."""
 
 from .._numba import njit
 from . import cell as KC
@@ -31,6 +32,39 @@ def after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
     if moving and K.move_walls(wa, dt) > 0.5 * skin:
         far = True
     if periodic and KC.wrap(x, v, nown, cell):
+        far = True
+    return far
+
+
+@njit
+def first_half(x, v, w, F, T, mass, inertia, nown, x_ref, prm, energy, wa, cell, moving,
+               periodic, cell_moving):
+    """The first half of a sphere step: the cell's step, the half kick and drift, the walls'
+    step and the wrap. Returns True when a rebuild is called for."""
+    dt = prm[P_DT]
+    skin = prm[P_SKIN]
+    half2 = before_drift(cell, wa, dt, skin, cell_moving)
+    far = half2 < 0.0
+    if K.kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, prm[P_LOCAL],
+                    energy):
+        far = True
+    if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
+        far = True
+    return far
+
+
+@njit
+def first_half_ellipsoids(x, v, w, L, q, ib, M, semi, F, T, mass, nown, x_ref, prm, energy, wa,
+                          cell, moving, periodic, cell_moving):
+    """As :func:`first_half`, for ellipsoids."""
+    dt = prm[P_DT]
+    skin = prm[P_SKIN]
+    half2 = before_drift(cell, wa, dt, skin, cell_moving)
+    far = half2 < 0.0
+    if KE.kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2,
+                     prm[P_LOCAL], energy):
+        far = True
+    if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
         far = True
     return far
 
@@ -66,15 +100,10 @@ def advance_block(nsteps, x, v, w, radius, mass, inertia, gravity, nown, proc, r
     """Sphere steps. Returns the steps completed. Stops early with REBUILD (or a failure) in
     ``counts[2]``: that step has drifted positions and no forces yet."""
     dt = prm[P_DT]
-    skin = prm[P_SKIN]
     alpha = prm[P_LOCAL]
     for s in range(nsteps):
-        half2 = before_drift(cell, wa, dt, skin, cell_moving)
-        far = half2 < 0.0
-        if K.kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, alpha,
-                        energy):
-            far = True
-        if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic) or far:
+        if first_half(x, v, w, F, T, mass, inertia, nown, x_ref, prm, energy, wa, cell, moving,
+                      periodic, cell_moving):
             counts[C_STATUS] = REBUILD
             return s
         if periodic:
@@ -97,15 +126,10 @@ def advance_block_ellipsoids(nsteps, x, v, w, L, q, ib, M, semi, radius, mass, i
                              moving, cell, periodic, cell_moving, servo, img_src, code, shift):
     """Ellipsoid steps (as :func:`advance_block`)."""
     dt = prm[P_DT]
-    skin = prm[P_SKIN]
     alpha = prm[P_LOCAL]
     for s in range(nsteps):
-        half2 = before_drift(cell, wa, dt, skin, cell_moving)
-        far = half2 < 0.0
-        if KE.kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref,
-                         half2, alpha, energy):
-            far = True
-        if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic) or far:
+        if first_half_ellipsoids(x, v, w, L, q, ib, M, semi, F, T, mass, nown, x_ref, prm, energy,
+                                 wa, cell, moving, periodic, cell_moving):
             counts[C_STATUS] = REBUILD
             return s
         if periodic:
@@ -130,15 +154,8 @@ def open_step(x, v, w, F, T, mass, inertia, nown, x_ref, prm, energy, wa, cell, 
     the half kick and drift, the walls' step and the wrap (as :func:`advance_block`), then the
     rows its neighbours hold as ghosts packed into ``send``. Returns True when a rebuild is
     called for."""
-    dt = prm[P_DT]
-    skin = prm[P_SKIN]
-    half2 = before_drift(cell, wa, dt, skin, cell_moving)
-    far = half2 < 0.0
-    if K.kick_drift(x, v, w, F, T, mass, inertia, nown, 0.5 * dt, dt, x_ref, half2, prm[P_LOCAL],
-                    energy):
-        far = True
-    if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
-        far = True
+    far = first_half(x, v, w, F, T, mass, inertia, nown, x_ref, prm, energy, wa, cell, moving,
+                     periodic, cell_moving)
     K.pack_state(send_idx, x, v, w, send)
     return far
 
@@ -147,15 +164,8 @@ def open_step(x, v, w, F, T, mass, inertia, nown, x_ref, prm, energy, wa, cell, 
 def open_step_ellipsoids(x, v, w, L, q, ib, M, semi, F, T, mass, nown, x_ref, prm, energy, wa,
                          cell, moving, periodic, cell_moving, send_idx, send):
     """As :func:`open_step`, for ellipsoids: their orientations go in the same rows."""
-    dt = prm[P_DT]
-    skin = prm[P_SKIN]
-    half2 = before_drift(cell, wa, dt, skin, cell_moving)
-    far = half2 < 0.0
-    if KE.kick_drift(x, v, L, w, F, T, mass, q, ib, semi, M, nown, 0.5 * dt, dt, x_ref, half2,
-                     prm[P_LOCAL], energy):
-        far = True
-    if after_drift(x, v, nown, wa, cell, dt, skin, moving, periodic):
-        far = True
+    far = first_half_ellipsoids(x, v, w, L, q, ib, M, semi, F, T, mass, nown, x_ref, prm, energy,
+                                wa, cell, moving, periodic, cell_moving)
     K.pack_state(send_idx, x, v, w, send)
     KE.pack_orientations(send_idx, q, send)
     return far
