@@ -1,6 +1,7 @@
 """Benchmark: the speed-up of a deposition on 2 MPI ranks, refdem against LIGGGHTS (issue 19).
 
 Run by hand:  .venv/bin/python bench/bench_deposit_mpi.py [--steps 40000] [--blocks 2,1,1]
+              [--repeat N] [--no-liggghts | --no-refdem]
 
 The case is bench/deposit_20k.toml: 20,000 spheres of 1.5 mm dropped from a lattice, the
 paper's material, 40,000 steps. refdem runs it on 1 and 2 ranks (the venv's mpiexec), with the
@@ -23,6 +24,8 @@ import sys
 import tempfile
 import tomllib
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "bench" / "deposit_20k.toml"
@@ -93,15 +96,28 @@ def main():
     ap.add_argument("--liggghts-processors", default="",
                     help="LIGGGHTS's decomposition on 2 processes, e.g. 2,1,1 (default: its own)")
     ap.add_argument("--no-refdem", action="store_true")
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="refdem's pair of runs (1 rank, then 2) this many times, one after the "
+                         "other; the speed-up of each pair and their median (this VM's speed "
+                         "drifts by 10-40 %% over minutes)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as d:
         work = Path(d)
         times = {}
-        for ranks in (() if args.no_refdem else (1, 2)):
-            t, blocks = refdem_time(ranks, args.steps, args.blocks, work)
-            times[("refdem", ranks)] = t
-            print(f"refdem   {ranks} rank(s), blocks {blocks}: {args.steps} steps in {t:.1f} s",
-                  flush=True)
+        ratios = []
+        for _ in range(0 if args.no_refdem else args.repeat):
+            for ranks in (1, 2):
+                t, blocks = refdem_time(ranks, args.steps, args.blocks, work)
+                times[("refdem", ranks)] = t
+                print(f"refdem   {ranks} rank(s), blocks {blocks}: {args.steps} steps in "
+                      f"{t:.1f} s", flush=True)
+            ratios.append(times[("refdem", 1)] / times[("refdem", 2)])
+            if args.repeat > 1:
+                print(f"refdem: pair {len(ratios)}: speed-up {ratios[-1]:.2f}", flush=True)
+        if args.repeat > 1:
+            print(f"refdem: median speed-up of {len(ratios)} pairs {np.median(ratios):.2f} "
+                  f"(from {min(ratios):.2f} to {max(ratios):.2f})")
+            times.pop(("refdem", 1), None)
         if not args.no_liggghts:
             for ranks in (1, 2):
                 t = liggghts_time(ranks, args.steps, work,

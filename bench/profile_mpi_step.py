@@ -28,7 +28,8 @@ def main():
     steps = int(sys.argv[1]) if len(sys.argv) > 1 else 5000
     first = int(sys.argv[2]) if len(sys.argv) > 2 else 2000
     rank = MPI.COMM_WORLD.rank
-    sim = refdem.Simulation.from_config(ROOT / "bench" / "deposit_20k.toml",
+    case = Path(sys.argv[3]) if len(sys.argv) > 3 else ROOT / "bench" / "deposit_20k.toml"
+    sim = refdem.Simulation.from_config(case,
                                         out_dir=ROOT / "out" / "profile_mpi_step",
                                         progress=False, overwrite=True)
     d, model = sim.dom, sim.model
@@ -37,9 +38,9 @@ def main():
     def timed(obj, name, key):
         f = getattr(obj, name)
 
-        def wrapper(*args):
+        def wrapper(*args, **kw):
             t = time.perf_counter()
-            out = f(*args)
+            out = f(*args, **kw)
             spent[key] += time.perf_counter() - t
             return out
         setattr(obj, name, wrapper)

@@ -212,6 +212,9 @@ class Domain:
                 continue
             if tuple(code) not in self.codes.setdefault(r, []):
                 self.codes[r].append(tuple(code))
+        # two ranks, each the other's only neighbour: the per-step exchange reaches every rank,
+        # so it carries the step's reduction too (a header row after the ghosts' rows)
+        self.pairwise = self.size == 2 and len(self.neighbors) == 1
         self.graph = None
         if self.size > 1:
             self.graph = comm.Create_dist_graph_adjacent(self.neighbors, self.neighbors,
@@ -425,19 +428,22 @@ class Domain:
             self.graph.Neighbor_alltoall(self.send_counts, self.recv_counts)
         return self.send_idx
 
-    def exchange(self, rows):
+    def exchange(self, rows, header=False):
         """Send ``rows`` (one per entry of the send list, float64) to the neighbours; returns
-        the rows received (neighbour order), one per ghost. The counts and buffers of a width
-        are kept until the next ghost selection."""
+        the rows received (neighbour order), one per ghost. With ``header`` (two ranks only,
+        :attr:`pairwise`) ``rows`` has one more row, sent after the ghosts' rows, and so has
+        the result. The counts and buffers of a width are kept until the next ghost
+        selection."""
         width = rows.shape[1]
-        plan = self._plans.get(width)
+        plan = self._plans.get((width, header))
         if plan is None:
-            sc = self.send_counts * width
-            rc = self.recv_counts * width
+            extra = 1 if header else 0
+            sc = (self.send_counts + extra) * width
+            rc = (self.recv_counts + extra) * width
             sd = np.concatenate([[0], np.cumsum(sc)[:-1]]).astype(np.int64)
             rd = np.concatenate([[0], np.cumsum(rc)[:-1]]).astype(np.int64)
-            out = np.empty((int(self.recv_counts.sum()), width))
-            plan = self._plans[width] = (sc, sd, rc, rd, out)
+            out = np.empty((int(self.recv_counts.sum()) + extra, width))
+            plan = self._plans[(width, header)] = (sc, sd, rc, rd, out)
         sc, sd, rc, rd, out = plan
         if self.graph is None:
             return out

@@ -189,7 +189,9 @@ class Simulation:
         # seconds in the per-step path of several ranks: kernels, exchanges, rebuilds
         self.timing = {"compute": 0.0, "comm": 0.0, "rebuild": 0.0}
         self.pairs = PairList(self.halo, self.prm[K.P_SKIN])
-        self._send_buf = np.empty((0, self.model.ghost_width))
+        # the ghosts' rows of a step, and one row after them: the header of a two-rank step
+        self._send_full = np.empty((1, self.model.ghost_width))
+        self._send_buf = self._send_full[:0]
         self._no_rows = np.empty((0, self.model.ghost_width))
         self._rebuild(migrate=False)
         self.last_rows = None
@@ -255,7 +257,8 @@ class Simulation:
                         f"step {self.step}: the periodic cell has shrunk to {hi[a] - lo[a]:.4g} m "
                         f"along {'xyz'[a]}, two pair reaches ({2 * self.halo:.4g} m) or less"))
             idx = d.select_ghosts(st.x[:st.nown], lo, hi)
-            self._send_buf = np.empty((len(idx), self.model.ghost_width))
+            self._send_full = np.empty((len(idx) + 1, self.model.ghost_width))
+            self._send_buf = self._send_full[:len(idx)]
             code = d.send_code if cell.periodic else None
             ghosts = d.exchange(st.ghost_rows(idx, code))
             if cell.periodic:
@@ -471,11 +474,20 @@ class Simulation:
                 t1 = time.perf_counter()
                 # one reduction per step, of the rebuild flag and the previous step's status;
                 # the ghosts' rows are sent while it completes (so the ranks wait once), and
-                # they are used unless the list is rebuilt
+                # they are used unless the list is rebuilt. Two ranks: the exchange reaches
+                # every rank, and a header row after the rows is the reduction.
                 flag[0], flag[1] = (1 if far else 0), pending[0]
-                request = d.start_allreduce_max(flag)
-                rows = d.exchange(self._send_buf) if d.graph is not None else None
-                d.finish(request)
+                if d.pairwise:
+                    head = self._send_full[-1]
+                    head[0], head[1] = flag[0], flag[1]
+                    got = d.exchange(self._send_full, header=True)
+                    flag[0] = max(flag[0], int(got[-1, 0]))
+                    flag[1] = max(flag[1], int(got[-1, 1]))
+                    rows = got[:-1]
+                else:
+                    request = d.start_allreduce_max(flag)
+                    rows = d.exchange(self._send_buf) if d.graph is not None else None
+                    d.finish(request)
                 if flag[1] != K.OK:
                     self.step -= 1
                     self._collective_status(*pending)
