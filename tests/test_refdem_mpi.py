@@ -361,3 +361,44 @@ def test_the_automatic_layout_does_not_cut_the_gravity_axis():
     assert auto_blocks(4, tall, gravity=(0, 0, -9.81)) == (2, 2, 1)
     assert auto_blocks(2, tall, gravity=(-9.81, 0, 0))[0] == 1   # gravity along x: x not cut
     assert auto_blocks(2, tall, gravity=(0, 0, 0)) == (1, 1, 2)  # no gravity: least surface
+
+
+def test_balanced_cuts_split_a_lattice_plane_and_follow_the_weights():
+    """Count-balanced cuts (``[parallel] balance = "count"``, and ``rebalance_every``) leave
+    equal sums of the particles' work between them, to a few particles, even where a whole
+    lattice plane sits at one x (within micrometres)."""
+    from refdem import parallel as par
+
+    d = par.Domain(par.world(), None, (0, 0, 0), (0.09, 0.09, 0.15), 0.0033, balance="count")
+    assert d.balance == "count"
+    rng = np.random.default_rng(1)
+    planes = 0.00153 + 0.00306 * np.arange(29)                 # bench/deposit_20k.toml's
+    xa = np.repeat(planes, 690) + rng.uniform(-7.5e-6, 7.5e-6, 29 * 690)
+    n = len(xa)
+    ones = np.ones(n)
+    (cut,) = d._median_cuts(xa, 0.0, 0.09, 2, ones)
+    assert abs(planes[14] - cut) < 7.5e-6                      # inside the middle plane
+    assert abs(int((xa < cut).sum()) - n / 2) <= 3
+    # "extent" cuts the middle of the particles' extent: once they touch both walls (0.09 m
+    # apart) that is 0.045 m, and the whole middle plane (0.04437 m) is on one side
+    assert abs(int((xa < 0.045).sum()) - n / 2) > 300
+    cuts = d._median_cuts(xa, 0.0, 0.09, 3, ones)
+    counts = np.histogram(xa, [-1.0, *cuts, 1.0])[0]
+    assert np.abs(np.cumsum(counts)[:2] - n * np.arange(1, 3) / 3).max() <= 3
+    # heavier particles on the left (more contacts): the cut moves left, the sums match
+    w = np.where(xa < 0.03, 3.0, 1.0)
+    (cut,) = d._median_cuts(xa, 0.0, 0.09, 2, w)
+    assert cut < planes[14] - 0.003
+    assert abs(w[xa < cut].sum() - w.sum() / 2) <= 3.0
+
+
+@pytest.mark.parametrize("value", ["even", 1, True])
+def test_a_bad_balance_names_the_key(value):
+    import tomllib
+
+    import refdem
+
+    case = tomllib.loads(AGITATED.format(steps=10, every=0, checkpoint=0, blocks=""))
+    case["parallel"]["balance"] = value
+    with pytest.raises(refdem.ConfigError, match=r"parallel\.balance"):
+        refdem.config.from_dict(case)

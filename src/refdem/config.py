@@ -94,8 +94,11 @@ class OutputConfig:
 @dataclass(frozen=True)
 class ParallelConfig:
     blocks: tuple | None = None  # (px, py, pz); None: automatic from the number of ranks
-    adaptive: bool = True        # blocks follow the particles' bounding box
-    rebalance_every: int = 0     # steps between particle-count rebalancing (0: never)
+    adaptive: bool = True        # blocks follow the particles
+    # how adaptive cuts are placed at each rebuild: "extent" (evenly over the particles'
+    # bounding box) or "count" (equal work between them: particles and their contacts)
+    balance: str = "extent"
+    rebalance_every: int = 0     # steps between forced count-balancing rebuilds (0: never)
 
 
 @dataclass(frozen=True)
@@ -579,6 +582,8 @@ def from_dict(data: dict, source="<dict>") -> Case:
     parallel = ParallelConfig(
         blocks=None if blocks is None else tuple(blocks),
         adaptive=q.take("adaptive", bool),
+        balance=q.take("balance", str, check=lambda v: v in ("extent", "count"),
+                       what="\"extent\" or \"count\""),
         rebalance_every=q.take("rebalance_every", int, check=nonneg, what=">= 0 steps"))
     q.done()
 

@@ -8,9 +8,12 @@ neighbours through one MPI neighbourhood collective on contiguous float64 buffer
 that cross a cut migrate to the new owner (with their contact history) at list rebuilds through
 ``Alltoallv``. Nothing on the per-step path is pickled.
 
-With ``adaptive`` the cuts split the particles' current bounding box evenly (the paper's
-dynamically adaptive compute grids) and, every ``rebalance_every`` steps, are moved to equalise
-the particle count per block; otherwise they split the container evenly and stay put.
+With ``adaptive`` the cuts move with the particles at every rebuild (the paper's dynamically
+adaptive compute grids): evenly over their bounding box (``balance = "extent"``) or to equal
+sums of the particles' work along each axis (``"count"``, and every ``rebalance_every``
+steps); otherwise they split
+the container evenly and stay put. Two ranks that are each other's only neighbour send the
+step's reduction in the ghost exchange (:attr:`Domain.pairwise`).
 """
 
 from __future__ import annotations
@@ -156,13 +159,17 @@ class Domain:
     box_lo, box_hi : the container
     halo : the widest reach of a pair (2 r_max + skin): ghost layers are this thick and
         interior blocks at least this wide
-    adaptive : cuts follow the particles' bounding box
-    rebalance_every : with ``adaptive``, steps between count-balancing cut moves (0: never)
+    adaptive : cuts follow the particles, moved at every rebuild
+    balance : with ``adaptive``, where the cuts go: ``"extent"``, evenly over the particles'
+        bounding box; ``"count"``, equal sums of the particles' work between them along each
+        axis
+    rebalance_every : with ``adaptive``, steps between rebuilds forced to move the cuts to equal
+        counts (0: never)
     gravity : the run's gravity vector: the automatic layout cuts its axis the least
     """
 
     def __init__(self, comm, blocks, box_lo, box_hi, halo, adaptive=True, rebalance_every=0,
-                 gravity=None, periodic=(False, False, False)):
+                 gravity=None, periodic=(False, False, False), balance="extent"):
         self.comm = comm
         self.rank = comm.Get_rank()
         self.size = comm.Get_size()
@@ -171,6 +178,10 @@ class Domain:
         self.halo = float(halo)
         self.periodic = np.asarray(periodic, np.bool_)
         self.adaptive = bool(adaptive)
+        if balance not in ("extent", "count"):
+            raise DecompositionError(f"[parallel] balance = {balance!r}: expected \"extent\" or "
+                                     f"\"count\"")
+        self.balance = balance
         self.rebalance_every = int(rebalance_every)
         if blocks is None or self.size == 1:      # one rank is one block, whatever the case says
             blocks = auto_blocks(self.size, self.box_hi - self.box_lo, gravity)
@@ -283,33 +294,55 @@ class Domain:
         self.allreduce_max(buf)
         return -buf[:3], buf[3:]
 
-    def update(self, x, radius, rebalance=False):
-        """Move the cuts for the owned particles (collective): evenly over their extent, the
-        box a stressgrid grid of the particles spans, so a grid of the block layout's shape
-        has one block per cell; with a fixed layout the cuts stay on the container's."""
+    def update(self, x, radius, rebalance=False, weight=None):
+        """Move the cuts for the owned particles (collective): with ``balance = "extent"``
+        evenly over the particles' extent (the box a stressgrid grid of the particles spans, so
+        a grid of the block layout's shape has one block per cell); with ``"count"`` (or
+        ``rebalance``) to equal sums of the particles' ``weight`` (default 1: their counts)
+        between them along each axis. With a fixed layout the cuts stay on the container's."""
         if not self.adaptive:
             return
         lo, hi = self.bounding_box(x, radius)
-        if not rebalance:
+        if not rebalance and self.balance == "extent":
             self._even(lo, hi)
             return
-        cuts = []
-        for a in range(3):
-            p = self.shape[a]
-            if p == 1:
-                cuts.append(np.zeros(0))
-                continue
-            nbin = max(64, 16 * p)
-            edges = np.linspace(lo[a], hi[a], nbin + 1)
-            hist = np.histogram(x[:, a], bins=edges)[0].astype(np.float64)
-            self.allreduce_sum(hist)
-            cum = np.concatenate([[0.0], np.cumsum(hist)])
-            target = cum[-1] * np.arange(1, p) / p
-            cuts.append(np.interp(target, cum, edges))
+        w = np.ones(len(x)) if weight is None else np.asarray(weight, float)
+        cuts = [self._median_cuts(x[:, a], lo[a], hi[a], self.shape[a], w) for a in range(3)]
         try:
             self._set_cuts(cuts)
         except DecompositionError:
             self._even(lo, hi)       # the balanced blocks would be too thin: stay even
+
+    def _median_cuts(self, xa, lo, hi, p, weight, nbin=256, levels=3):
+        """The ``p - 1`` cuts along one axis that leave equal sums of ``weight`` of the
+        positions ``xa`` (every rank's) between them (collective): each cut's bracket, first
+        [lo, hi], narrowed to the bin where the cumulative sum reaches its share, ``levels``
+        times, from histograms of ``nbin`` bins summed over ranks. The last bracket is about
+        (hi - lo) / nbin ** levels wide, so a cut can split even a lattice plane whose positions
+        differ by a few micrometres."""
+        if p == 1:
+            return np.zeros(0)
+        a = np.full(p - 1, float(lo))
+        b = np.full(p - 1, float(hi))
+        order = np.argsort(xa, kind="stable")
+        xs = xa[order]
+        cum = np.concatenate([[0.0], np.cumsum(weight[order])])
+        buf = np.array([cum[-1]])
+        self.allreduce_sum(buf)
+        target = buf[0] * np.arange(1, p) / p
+        for _ in range(levels):
+            hist = np.empty((p - 1, nbin + 1))
+            for c in range(p - 1):
+                edges = np.linspace(a[c], b[c], nbin + 1)
+                # the weight of the positions under each edge (the first: under the bracket)
+                hist[c] = cum[np.searchsorted(xs, edges, side="left")]
+            self.allreduce_sum(hist.reshape(-1))
+            for c in range(p - 1):
+                edges = np.linspace(a[c], b[c], nbin + 1)
+                k = int(np.searchsorted(hist[c], target[c], side="left"))
+                k = min(max(k, 1), nbin)
+                a[c], b[c] = edges[k - 1], edges[k]
+        return 0.5 * (a + b)
 
     # ------------------------------------------------------------------ reductions
     def allreduce_max(self, buf):

@@ -52,6 +52,11 @@ from .materials import Material, pack_params, rayleigh_time
 from .neighbours import PairList, TooManyCells
 from .runner import Runner, RunResult
 from .shapes import model_for
+
+# the work of a particle in a step, for balancing the blocks: 1 for the particle (its step and
+# its pair entries) plus this much for each of its contacts (its contact law). Fitted to two
+# ranks' kernel times and counts in a packing bed (docs/results/bench_deposit_mpi.txt).
+CONTACT_WORK = 0.25
 from .state import OWNED, ParticleState, PeriodicCell, Walls
 
 
@@ -130,7 +135,8 @@ class Simulation:
         pc = case.parallel
         try:        # the same layout on every rank: refused on every rank alike
             self.dom = par.Domain(self.comm, pc.blocks, *self.domain_box(), self.halo,
-                                  adaptive=pc.adaptive, rebalance_every=pc.rebalance_every,
+                                  adaptive=pc.adaptive, balance=pc.balance,
+                                  rebalance_every=pc.rebalance_every,
                                   gravity=self.gravity, periodic=c.periodic)
         except par.DecompositionError as exc:
             raise on_all_ranks(cfg.ConfigError(f"{case.source}: {exc}")) from None
@@ -239,7 +245,8 @@ class Simulation:
         self.pairs.springs_to_slots(st)
         self._check_domain()
         if d.size > 1 and migrate:
-            d.update(st.x[:st.nown], st.radius[:st.nown], rebalance)
+            d.update(st.x[:st.nown], st.radius[:st.nown], rebalance,
+                     1.0 + CONTACT_WORK * st.hist_n[:st.nown])
             rows, slots, sc = d.migrate(st.owned_rows(), st.slot_rows(),
                                         st.hist_n[:st.nown].copy(), OWNED["x"])
             self.migrated += d.migrated
