@@ -16,7 +16,7 @@ One step (velocity Verlet; compiled as ``advance_block`` on one rank):
    displacement against half the skin since the last list build (several ranks: in one call
    with the ghosts' rows packed, ``open_step``);
 2. several ranks: one reduction (a rebuild needed anywhere, the previous step's status), while
-   the ghosts' rows go to the ranks that hold them;
+   the ghosts' rows go to the ranks that hold them (two ranks: in the same message);
 3. a rebuild when needed (springs to slots, particles migrated, ghosts exchanged, a new list),
    else the ghosts' new positions, velocities (and orientations) from the rows received;
 4. contact forces with history (Hertz–Mindlin, docs/refdem.md#the-contact-law), walls and gravity
