@@ -98,7 +98,7 @@ class ParallelConfig:
     # how adaptive cuts are placed at each rebuild: "extent" (evenly over the particles'
     # bounding box) or "count" (equal work between them: particles and their contacts)
     balance: str = "extent"
-    rebalance_every: int = 0     # steps between forced count-balancing rebuilds (0: never)
+    rebalance_every: int = 0     # steps between forced work-balancing rebuilds (0: never)
 
 
 @dataclass(frozen=True)

@@ -11,9 +11,9 @@ that cross a cut migrate to the new owner (with their contact history) at list r
 With ``adaptive`` the cuts move with the particles at every rebuild (the paper's dynamically
 adaptive compute grids): evenly over their bounding box (``balance = "extent"``) or to equal
 sums of the particles' work along each axis (``"count"``, and every ``rebalance_every``
-steps); otherwise they split
-the container evenly and stay put. Two ranks that are each other's only neighbour send the
-step's reduction in the ghost exchange (:attr:`Domain.pairwise`).
+steps); otherwise they split the container evenly and stay put. Two ranks that are each
+other's only neighbour send the step's reduction in the ghost exchange
+(:attr:`Domain.pairwise`).
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ class Domain:
         bounding box; ``"count"``, equal sums of the particles' work between them along each
         axis
     rebalance_every : with ``adaptive``, steps between rebuilds forced to move the cuts to equal
-        counts (0: never)
+        work (0: never)
     gravity : the run's gravity vector: the automatic layout cuts its axis the least
     """
 

@@ -52,12 +52,12 @@ from .materials import Material, pack_params, rayleigh_time
 from .neighbours import PairList, TooManyCells
 from .runner import Runner, RunResult
 from .shapes import model_for
+from .state import OWNED, ParticleState, PeriodicCell, Walls
 
 # the work of a particle in a step, for balancing the blocks: 1 for the particle (its step and
 # its pair entries) plus this much for each of its contacts (its contact law). Fitted to two
 # ranks' kernel times and counts in a packing bed (docs/results/bench_deposit_mpi.txt).
 CONTACT_WORK = 0.25
-from .state import OWNED, ParticleState, PeriodicCell, Walls
 
 
 def _motion_of(cls, name, prescribed, value, stress, gain, limit, unit):
