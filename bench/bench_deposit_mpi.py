@@ -117,7 +117,6 @@ def main():
         if args.repeat > 1:
             print(f"refdem: median speed-up of {len(ratios)} pairs {np.median(ratios):.2f} "
                   f"(from {min(ratios):.2f} to {max(ratios):.2f})")
-            times.pop(("refdem", 1), None)
         if not args.no_liggghts:
             for ranks in (1, 2):
                 t = liggghts_time(ranks, args.steps, work,
@@ -128,7 +127,7 @@ def main():
                         args.liggghts_processors and ranks > 1 else ""
                     print(f"LIGGGHTS {ranks} process(es){how}: {args.steps} steps in {t:.1f} s "
                           f"(loop time)", flush=True)
-        for engine in ("refdem", "liggghts"):
+        for engine in ("refdem", "liggghts") if args.repeat == 1 else ("liggghts",):
             if (engine, 1) in times and (engine, 2) in times:
                 print(f"{engine}: speed-up on 2 ranks {times[(engine, 1)] / times[(engine, 2)]:.2f}")
 

@@ -331,17 +331,14 @@ class Domain:
         self.allreduce_sum(buf)
         target = buf[0] * np.arange(1, p) / p
         for _ in range(levels):
-            hist = np.empty((p - 1, nbin + 1))
-            for c in range(p - 1):
-                edges = np.linspace(a[c], b[c], nbin + 1)
-                # the weight of the positions under each edge (the first: under the bracket)
-                hist[c] = cum[np.searchsorted(xs, edges, side="left")]
+            edges = np.linspace(a, b, nbin + 1, axis=1)          # one row per cut
+            # the weight of the positions under each edge (the first: under the bracket)
+            hist = cum[np.searchsorted(xs, edges, side="left")]
             self.allreduce_sum(hist.reshape(-1))
             for c in range(p - 1):
-                edges = np.linspace(a[c], b[c], nbin + 1)
                 k = int(np.searchsorted(hist[c], target[c], side="left"))
                 k = min(max(k, 1), nbin)
-                a[c], b[c] = edges[k - 1], edges[k]
+                a[c], b[c] = edges[c, k - 1], edges[c, k]
         return 0.5 * (a + b)
 
     # ------------------------------------------------------------------ reductions

@@ -195,9 +195,7 @@ class Simulation:
         # seconds in the per-step path of several ranks: kernels, exchanges, rebuilds
         self.timing = {"compute": 0.0, "comm": 0.0, "rebuild": 0.0}
         self.pairs = PairList(self.halo, self.prm[K.P_SKIN])
-        # the ghosts' rows of a step, and one row after them: the header of a two-rank step
-        self._send_full = np.empty((1, self.model.ghost_width))
-        self._send_buf = self._send_full[:0]
+        self._new_send_buffer(0)
         self._no_rows = np.empty((0, self.model.ghost_width))
         self._rebuild(migrate=False)
         self.last_rows = None
@@ -264,8 +262,7 @@ class Simulation:
                         f"step {self.step}: the periodic cell has shrunk to {hi[a] - lo[a]:.4g} m "
                         f"along {'xyz'[a]}, two pair reaches ({2 * self.halo:.4g} m) or less"))
             idx = d.select_ghosts(st.x[:st.nown], lo, hi)
-            self._send_full = np.empty((len(idx) + 1, self.model.ghost_width))
-            self._send_buf = self._send_full[:len(idx)]
+            self._new_send_buffer(len(idx))
             code = d.send_code if cell.periodic else None
             ghosts = d.exchange(st.ghost_rows(idx, code))
             if cell.periodic:
@@ -282,6 +279,12 @@ class Simulation:
             raise RunError(f"step {self.step}: a particle is outside the cell grid")
         cell.arrays.travel[:] = 0.0
         self.rebuilds += 1
+
+    def _new_send_buffer(self, n):
+        """The buffer of a step's ``n`` ghosts' rows (``_send_buf``) and one row after them
+        (``_send_full``: the header of a two-rank step)."""
+        self._send_full = np.empty((n + 1, self.model.ghost_width))
+        self._send_buf = self._send_full[:n]
 
     def rebuild(self):
         """A new pair list and wall masks now (the trajectory does not depend on when lists
